@@ -1,0 +1,82 @@
+cmake_minimum_required(VERSION 3.16)
+project(harness_learning)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+add_compile_options(-Wall -Wextra)
+
+find_package(catkin REQUIRED COMPONENTS
+  roscpp rospy std_msgs geometry_msgs sensor_msgs trajectory_msgs std_srvs
+  visualization_msgs actionlib actionlib_msgs message_generation kdl_parser urdf)
+find_package(Eigen3 REQUIRED)
+find_package(orocos_kdl REQUIRED)
+find_package(ompl REQUIRED)
+find_package(Python3 REQUIRED COMPONENTS Interpreter Development)
+find_package(pybind11 REQUIRED)
+
+catkin_python_setup()
+
+add_message_files(FILES Waypoint.msg Path.msg)
+add_service_files(FILES GetMask.srv)
+add_action_files(FILES ExecutePath.action)
+generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs actionlib_msgs)
+
+catkin_package(
+  INCLUDE_DIRS src/core/include
+  LIBRARIES harness_core
+  CATKIN_DEPENDS message_runtime roscpp std_msgs geometry_msgs sensor_msgs trajectory_msgs
+                 std_srvs visualization_msgs actionlib actionlib_msgs kdl_parser urdf
+  DEPENDS EIGEN3 orocos_kdl)
+
+include_directories(src/core/include)
+include_directories(SYSTEM ${EIGEN3_INCLUDE_DIRS} ${orocos_kdl_INCLUDE_DIRS} ${catkin_INCLUDE_DIRS})
+
+# The core: force math, kinematics. Free of ROS but for urdf/kdl_parser parsing.
+add_library(harness_core
+  src/core/force.cpp
+  src/core/kinematics.cpp)
+target_link_libraries(harness_core PUBLIC ${orocos_kdl_LIBRARIES} ${catkin_LIBRARIES})
+set_target_properties(harness_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# Python module harness_learning.core, placed next to the generated package in devel.
+add_library(core MODULE
+  src/core/bindings/module.cpp
+  src/core/bindings/force_bindings.cpp
+  src/core/bindings/kinematics_bindings.cpp)
+target_link_libraries(core PRIVATE pybind11::module harness_core)
+pybind11_extension(core)
+set_target_properties(core PROPERTIES
+  LIBRARY_OUTPUT_DIRECTORY ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_PYTHON_DESTINATION})
+
+add_executable(contact_force_node src/core/contact_force_node.cpp)
+target_link_libraries(contact_force_node harness_core ${catkin_LIBRARIES})
+add_dependencies(contact_force_node ${catkin_EXPORTED_TARGETS})
+
+install(TARGETS harness_core contact_force_node
+  ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+install(TARGETS core LIBRARY DESTINATION ${CATKIN_PACKAGE_PYTHON_DESTINATION})
+install(DIRECTORY src/core/include/harness_learning/
+  DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
+# Python nodes: one line each.
+set(PYTHON_NODES
+)
+if(PYTHON_NODES)
+  catkin_install_python(PROGRAMS ${PYTHON_NODES} DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+endif()
+install(DIRECTORY config launch urdf rviz DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+
+if(CATKIN_ENABLE_TESTING)
+  find_package(rostest REQUIRED)
+  catkin_add_gtest(test_core
+    test/gtest/main.cpp
+    test/gtest/test_force.cpp
+    test/gtest/test_kinematics.cpp)
+  target_link_libraries(test_core harness_core)
+  target_compile_definitions(test_core PRIVATE
+    HARNESS_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+endif()

@@ -1,0 +1,37 @@
+# The Franka Panda, its tool and the learning server's safety envelope.
+# Units: metres [m], radians [rad], seconds [s], newtons [N]. Frames: panda_link0 is the robot base.
+robot:
+  base_frame: panda_link0            # frame of every path and of the workspace box
+  tcp_frame: tcp                     # tool centre point between the fingertips
+  joint_names: [panda_joint1, panda_joint2, panda_joint3, panda_joint4,
+                panda_joint5, panda_joint6, panda_joint7]
+  ready_pose: [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]   # [rad] franka_ros "ready"
+
+tool:
+  ft_sensor_thickness: 0.035   # [m] flange face to the F/T sensor origin, along flange z
+  finger_length: 0.100         # [m] sensor origin to the fingertips, along sensor z
+  tcp_depth: 0.090             # [m] sensor origin to the TCP (grip point), along sensor z
+  d_sc: 0.090                  # [m] sensor origin to the finger-cable contact, along sensor z (DESIGN §6)
+  flange_to_sensor_yaw: -0.785398  # [rad] sensor/finger frame rotation about flange z (as franka_hand)
+
+kinematics:
+  cartesian_step: 0.005        # [m] spacing of interpolated TCP points along straight segments
+  max_joint_step: 0.10         # [rad] largest joint change allowed between neighbouring points
+  ik_restarts: 20              # random restarts before a pose is declared unreachable
+  ik_position_tolerance: 1.0e-5    # [m]
+  ik_orientation_tolerance: 1.0e-4 # [rad]
+  rest_posture_weight: 0.1     # pull of the redundant joint toward the rest posture (0 = none)
+
+server:
+  n_r: 1000                    # forces are resampled to this many values (DESIGN §7)
+  command_topic: /position_joint_trajectory_controller/command
+  max_speed: 0.25              # [m/s] largest accepted path speed
+  workspace:                   # box in panda_link0 every waypoint must lie in [m]
+    min: [0.20, -0.60, 0.00]
+    max: [0.85, 0.60, 0.70]
+  force_limit: 60.0            # [N] contact force that stops the arm and fails the trial
+  sensor_timeout: 0.10         # [s] longest gap between wrench samples while moving
+  joint_state_timeout: 0.20    # [s] longest gap between joint states while moving
+  joint_tolerance: 0.005       # [rad] final joint error counted as "reached"
+  settle_time: 2.0             # [s] added to the trajectory duration before a timeout
+  feedback_rate: 20.0          # [Hz]

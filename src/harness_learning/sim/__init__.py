@@ -1,0 +1,1 @@
+"""MuJoCo world of the harness board."""
