@@ -1,0 +1,243 @@
+"""Board realignment with an ArUco marker (thesis 5.1.5, DESIGN §11).
+
+Frames: ``world`` is the robot base (panda_link0), ``camera`` the wrist camera's optical frame
+(z forward, x right, y down), ``marker`` the ArUco marker's frame (origin at its centre, z out of
+the board, x and y along its sides as OpenCV defines them). Poses are 4×4 homogeneous matrices
+``T_a_b`` mapping coordinates in frame b to frame a; lengths in metres.
+
+The intended algebra: T_world_marker = T_world_camera · T_camera_marker; a path stored in the
+marker frame, P_marker = T_world_marker⁻¹ · P_world, is realigned with a newly detected marker
+as P_world' = T_world_marker' · P_marker.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+
+__all__ = [
+    "MarkerConfig",
+    "MarkerDetection",
+    "MarkerNotFoundError",
+    "average_poses",
+    "detect_marker",
+    "marker_in_world",
+    "realign_points",
+    "to_marker_frame",
+    "to_world_frame",
+]
+
+
+_APRILTAG_CORNER_OFFSET_PX = 0.5
+
+
+class MarkerNotFoundError(ValueError):
+    """The marker is absent, partly hidden, or its pose does not fit the image."""
+
+
+@dataclass(frozen=True)
+class MarkerConfig:
+    """Which marker to look for and how strict to be.
+
+    dictionary: OpenCV predefined dictionary name, e.g. ``DICT_4X4_50``.
+    marker_id: id of the board's marker in that dictionary.
+    side: side length of the marker's black square [m].
+    max_reprojection_error: largest RMS corner reprojection error accepted [px].
+    """
+
+    dictionary: str = "DICT_4X4_50"
+    marker_id: int = 0
+    side: float = 0.08
+    max_reprojection_error: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not hasattr(cv2.aruco, self.dictionary):
+            raise ValueError(
+                f"marker.dictionary: unknown OpenCV ArUco dictionary {self.dictionary!r}"
+            )
+        if not np.isfinite(self.side) or self.side <= 0.0:
+            raise ValueError(f"marker.side must be a positive length [m], got {self.side!r}")
+        if self.max_reprojection_error <= 0.0:
+            raise ValueError(
+                "marker.max_reprojection_error must be positive [px], "
+                f"got {self.max_reprojection_error!r}"
+            )
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> MarkerConfig:
+        unknown = set(values) - {"dictionary", "marker_id", "side", "max_reprojection_error"}
+        if unknown:
+            raise ValueError(f"marker: unknown keys {sorted(unknown)}")
+        return cls(**values)
+
+
+@dataclass(frozen=True)
+class MarkerDetection:
+    """One detection: the marker pose in the camera frame and how well it fits."""
+
+    T_camera_marker: np.ndarray  # 4×4, metres
+    reprojection_error: float  # RMS over the four corners [px]
+    corners: np.ndarray  # (4, 2) image corners [px], OpenCV order
+
+
+def _dictionary(config: MarkerConfig) -> Any:
+    return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, config.dictionary))
+
+
+def _marker_object_points(side: float) -> np.ndarray:
+    """Corners in the marker frame in OpenCV's detection order (top-left, clockwise) [m]."""
+    h = side / 2.0
+    return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]], dtype=np.float64)
+
+
+def _pose_matrix(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
+    pose = np.eye(4)
+    pose[:3, :3] = cv2.Rodrigues(rvec)[0]
+    pose[:3, 3] = tvec.ravel()
+    return pose
+
+
+def detect_marker(
+    image_bgr: np.ndarray,
+    camera_matrix: np.ndarray,
+    dist_coeffs: np.ndarray | None,
+    config: MarkerConfig,
+) -> MarkerDetection:
+    """Detect the configured marker and estimate its pose in the camera's optical frame.
+
+    Raises MarkerNotFoundError when the marker is not seen whole, or when its RMS corner
+    reprojection error exceeds ``config.max_reprojection_error``.
+    """
+    grey = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2GRAY) if image_bgr.ndim == 3 else image_bgr
+    params = cv2.aruco.DetectorParameters_create()
+    # AprilTag's quad fit is the most accurate refinement here (±0.06 px on blurred, noisy
+    # synthetic views, against ~0.3 px inward bias for SUBPIX), but OpenCV 4.6 returns its
+    # corners offset by +0.5 px in both axes (pixel edges, not centres): undone below.
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_APRILTAG
+    corners, ids, _ = cv2.aruco.detectMarkers(grey, _dictionary(config), parameters=params)
+    found = (
+        []
+        if ids is None
+        else [c for c, i in zip(corners, ids.ravel(), strict=True) if i == config.marker_id]
+    )
+    if not found:
+        seen = [] if ids is None else sorted(int(i) for i in ids.ravel())
+        raise MarkerNotFoundError(
+            f"marker {config.marker_id} ({config.dictionary}) not found in the image; "
+            f"ids seen: {seen}"
+        )
+    image_corners = found[0].reshape(4, 2).astype(np.float64) - _APRILTAG_CORNER_OFFSET_PX
+    k = np.asarray(camera_matrix, dtype=np.float64)
+    dist = np.zeros(5) if dist_coeffs is None else np.asarray(dist_coeffs, dtype=np.float64)
+    object_points = _marker_object_points(config.side)
+    rvec, tvec = _best_square_pose(object_points, image_corners, k, dist, config.marker_id)
+    projected = cv2.projectPoints(object_points, rvec, tvec, k, dist)[0].reshape(4, 2)
+    error = float(np.sqrt(np.mean(np.sum((projected - image_corners) ** 2, axis=1))))
+    if error > config.max_reprojection_error:
+        raise MarkerNotFoundError(
+            f"marker {config.marker_id}: reprojection error {error:.2f} px exceeds "
+            f"{config.max_reprojection_error:.2f} px (partly hidden or wrong intrinsics?)"
+        )
+    return MarkerDetection(_pose_matrix(rvec, tvec), error, image_corners)
+
+
+def _best_square_pose(
+    object_points: np.ndarray,
+    image_corners: np.ndarray,
+    k: np.ndarray,
+    dist: np.ndarray,
+    marker_id: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """IPPE's two planar solutions and the iterative one, each refined by Levenberg–Marquardt;
+    the one that fits best. (IPPE alone degenerates to identity for an exactly frontal view.)"""
+    _, rvecs, tvecs, _ = cv2.solvePnPGeneric(
+        object_points, image_corners, k, dist, flags=cv2.SOLVEPNP_IPPE_SQUARE
+    )
+    ok, rvec_it, tvec_it = cv2.solvePnP(
+        object_points, image_corners, k, dist, flags=cv2.SOLVEPNP_ITERATIVE
+    )
+    candidates = list(zip(rvecs, tvecs, strict=True)) + ([(rvec_it, tvec_it)] if ok else [])
+    if not candidates:
+        raise MarkerNotFoundError(f"marker {marker_id}: no pose fits its corners")
+    best: tuple[float, np.ndarray, np.ndarray] | None = None
+    for rvec, tvec in candidates:
+        rvec, tvec = cv2.solvePnPRefineLM(object_points, image_corners, k, dist, rvec, tvec)
+        projected = cv2.projectPoints(object_points, rvec, tvec, k, dist)[0].reshape(4, 2)
+        error = float(np.sum((projected - image_corners) ** 2))
+        if best is None or error < best[0]:
+            best = (error, rvec, tvec)
+    assert best is not None
+    return best[1], best[2]
+
+
+def average_poses(poses: list[np.ndarray]) -> np.ndarray:
+    """Mean of rigid transforms: arithmetic mean of translations, Markley's quaternion mean."""
+    if not poses:
+        raise ValueError("average_poses: no poses to average")
+    rotations = np.array([p[:3, :3] for p in poses])
+    quats = np.array([_quaternion(r) for r in rotations])
+    accumulator = quats.T @ quats
+    mean_quat = np.linalg.eigh(accumulator)[1][:, -1]
+    mean = np.eye(4)
+    mean[:3, :3] = _rotation(mean_quat)
+    mean[:3, 3] = np.mean([p[:3, 3] for p in poses], axis=0)
+    return mean
+
+
+def marker_in_world(T_world_camera: np.ndarray, T_camera_marker: np.ndarray) -> np.ndarray:
+    """T_world_marker = T_world_camera · T_camera_marker (eq. 5.4 with consistent subscripts)."""
+    return np.asarray(T_world_camera) @ np.asarray(T_camera_marker)
+
+
+def _transform(pose: np.ndarray, points: np.ndarray) -> np.ndarray:
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"points must have shape (N, 3), got {pts.shape}")
+    return pts @ pose[:3, :3].T + pose[:3, 3]
+
+
+def to_marker_frame(points_world: np.ndarray, T_world_marker: np.ndarray) -> np.ndarray:
+    """P_marker = T_world_marker⁻¹ · P_world for (N, 3) points [m]."""
+    return _transform(_invert(T_world_marker), points_world)
+
+
+def to_world_frame(points_marker: np.ndarray, T_world_marker: np.ndarray) -> np.ndarray:
+    """P_world = T_world_marker · P_marker for (N, 3) points [m]."""
+    return _transform(np.asarray(T_world_marker, dtype=np.float64), points_marker)
+
+
+def realign_points(
+    points_world: np.ndarray, T_world_marker_old: np.ndarray, T_world_marker_new: np.ndarray
+) -> np.ndarray:
+    """Move points that were right for the old marker pose to where the board is now [m]."""
+    return to_world_frame(to_marker_frame(points_world, T_world_marker_old), T_world_marker_new)
+
+
+def _invert(pose: np.ndarray) -> np.ndarray:
+    pose = np.asarray(pose, dtype=np.float64)
+    inverse = np.eye(4)
+    inverse[:3, :3] = pose[:3, :3].T
+    inverse[:3, 3] = -pose[:3, :3].T @ pose[:3, 3]
+    return inverse
+
+
+def _quaternion(rotation: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation matrix, w ≥ 0."""
+    rvec = cv2.Rodrigues(np.asarray(rotation, dtype=np.float64))[0].ravel()
+    angle = float(np.linalg.norm(rvec))
+    if angle < 1e-12:
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    axis = rvec / angle
+    return np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis])
+
+
+def _rotation(quat: np.ndarray) -> np.ndarray:
+    w, x, y, z = quat / np.linalg.norm(quat)
+    angle = 2.0 * np.arctan2(np.linalg.norm([x, y, z]), w)
+    axis = np.array([x, y, z])
+    norm = np.linalg.norm(axis)
+    rvec = np.zeros(3) if norm < 1e-12 else axis / norm * angle
+    return cv2.Rodrigues(rvec)[0]
