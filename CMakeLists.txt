@@ -64,6 +64,8 @@ install(DIRECTORY src/core/include/harness_learning/
   DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
 # Python nodes: one line each.
 set(PYTHON_NODES
+  nodes/learning_server
+  nodes/ideal_robot_node
 )
 if(PYTHON_NODES)
   catkin_install_python(PROGRAMS ${PYTHON_NODES} DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

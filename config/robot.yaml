@@ -35,3 +35,6 @@ server:
   joint_tolerance: 0.005       # [rad] final joint error counted as "reached"
   settle_time: 2.0             # [s] added to the trajectory duration before a timeout
   feedback_rate: 20.0          # [Hz]
+  monitor_rate: 200.0          # [Hz] execution monitor loop (timeouts, success, feedback)
+  hold_time: 0.05              # [s] time_from_start of the single-point hold command
+  tf_timeout: 0.2              # [s] wait for a path frame's transform to the base

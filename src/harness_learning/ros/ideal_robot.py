@@ -1,0 +1,112 @@
+"""ideal_robot_node: a kinematic Panda that follows JointTrajectory commands exactly.
+
+Subscribes the controller command topic (trajectory_msgs/JointTrajectory); publishes
+/joint_states and /ft_sensor/wrench (frame ft_sensor) from the spring profile of
+harness_learning.ideal_robot_model. Faults are switched with std_srvs/SetBool services
+~drop_wrench, ~freeze_joint_states, ~ignore_commands, ~force_spike.
+
+Parameters (private): the keys of config/robot.yaml and config/ideal_robot.yaml;
+/robot_description (URDF) for the kinematics.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import rospy
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, SetBoolRequest, SetBoolResponse
+from trajectory_msgs.msg import JointTrajectory
+
+from harness_learning import core
+from harness_learning.ideal_robot_model import FAULTS, IdealRobotConfig, TrajectoryFollower
+from harness_learning.ros import convert
+
+
+class IdealRobot:
+    """Publishes joint states and wrenches of a robot that moves exactly as commanded."""
+
+    def __init__(self, config: IdealRobotConfig, urdf_xml: str, base_frame: str) -> None:
+        self._config = config
+        self._kinematics = core.PandaKinematics(urdf_xml, base_frame, config.tcp_frame)
+        self._follower = TrajectoryFollower(config.initial_joints)
+        self._faults = dict(config.faults)
+        self._rng = np.random.default_rng(config.seed)
+        self._lock = threading.Lock()
+        self._joint_pub = rospy.Publisher("/joint_states", JointState, queue_size=10)
+        self._wrench_pub = rospy.Publisher("/ft_sensor/wrench", WrenchStamped, queue_size=50)
+        rospy.Subscriber(config.command_topic, JointTrajectory, self._on_command, queue_size=10)
+        self._services = [rospy.Service(f"~{name}", SetBool, self._fault_switch(name))
+                          for name in FAULTS]
+
+    def _fault_switch(self, name: str):
+        def handle(request: SetBoolRequest) -> SetBoolResponse:
+            with self._lock:
+                self._faults[name] = bool(request.data)
+            rospy.loginfo("ideal_robot: fault %s %s", name, "on" if request.data else "off")
+            return SetBoolResponse(success=True, message=f"{name} = {bool(request.data)}")
+        return handle
+
+    def _on_command(self, msg: JointTrajectory) -> None:
+        now = rospy.get_rostime().to_sec()
+        with self._lock:
+            if self._faults["ignore_commands"]:
+                return
+        try:
+            times, joints = convert.joint_trajectory_to_arrays(msg, self._config.joint_names)
+            start = msg.header.stamp.to_sec() if not msg.header.stamp.is_zero() else now
+            with self._lock:
+                self._follower.command(start, times, joints, now)
+        except ValueError as error:
+            rospy.logerr("ideal_robot: command rejected: %s", error)
+
+    def _wrench(self, q: np.ndarray, spike: bool) -> np.ndarray:
+        profile = self._config.profile
+        base_from_sensor = self._kinematics.forward_link(q, self._config.sensor_frame)
+        p_tcp = self._kinematics.forward(q)[:3, 3]
+        extra = np.array([0.0, 0.0, self._config.spike_force]) if spike else None
+        noise = self._rng.normal(0.0, profile.noise_std, 3) if profile.noise_std > 0 else None
+        return profile.wrench(base_from_sensor, p_tcp, extra_force=extra, noise=noise)
+
+    def spin(self) -> None:
+        """Publishes at wrench_rate; joint states every k-th cycle (k = wrench/joint rate)."""
+        cfg = self._config
+        every = max(1, round(cfg.wrench_rate / cfg.joint_state_rate))
+        rate = rospy.Rate(max(cfg.wrench_rate, cfg.joint_state_rate))
+        cycle = 0
+        while not rospy.is_shutdown():
+            stamp = rospy.get_rostime()
+            with self._lock:
+                q = self._follower.position(stamp.to_sec())
+                faults = dict(self._faults)
+            if cycle % every == 0 and not faults["freeze_joint_states"]:
+                self._joint_pub.publish(convert.joint_state_msg(cfg.joint_names, q, stamp))
+            if not faults["drop_wrench"]:
+                wrench = self._wrench(q, faults["force_spike"])
+                self._wrench_pub.publish(convert.array_to_wrench(wrench, cfg.sensor_frame, stamp))
+            cycle += 1
+            try:
+                rate.sleep()
+            except rospy.ROSTimeMovedBackwardsException:
+                continue
+
+
+def main() -> None:
+    """Entry point of nodes/ideal_robot_node."""
+    rospy.init_node("ideal_robot")
+    params = rospy.get_param("~")
+    try:
+        config = IdealRobotConfig.from_dicts(params, params)
+        urdf_xml = rospy.get_param("/robot_description")
+        robot = IdealRobot(config, urdf_xml, str(params["robot"]["base_frame"]))
+    except (KeyError, ValueError) as error:
+        rospy.logfatal("ideal_robot: bad configuration: %s", error)
+        raise SystemExit(1) from error
+    rospy.loginfo("ideal_robot: following %s, wrench at %.0f Hz, joint states at %.0f Hz",
+                  config.command_topic, config.wrench_rate, config.joint_state_rate)
+    try:
+        robot.spin()
+    except rospy.ROSInterruptException:
+        pass

@@ -1,0 +1,103 @@
+"""Round trips of harness_learning.ros.convert (messages <-> numpy), no roscore needed."""
+
+import numpy as np
+import pytest
+import rospy
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from harness_learning.execution import PathRequest, quaternion_multiply
+from harness_learning.ros import convert
+
+NAMES = [f"panda_joint{i}" for i in range(1, 8)]
+
+
+def test_path_round_trip_keeps_frame_positions_orientation_speed_and_flags() -> None:
+    request = PathRequest(frame="board", positions=np.array([[0.4, 0.1, 0.05], [0.5, -0.2, 0.1],
+                                                             [0.55, 0.0, 0.2]]),
+                          orientation=np.array([1.0, 0.0, 0.0, 0.0]), speed=0.07, name="spc1")
+    msg = convert.path_to_msg(request, mutable=[False, True, False])
+    back = convert.path_from_msg(msg)
+    assert back.frame == "board" and back.name == "spc1" and back.speed == 0.07
+    np.testing.assert_array_equal(back.positions, request.positions)
+    np.testing.assert_array_equal(back.orientation, request.orientation)
+    assert [w.mutable for w in msg.waypoints] == [False, True, False]
+
+
+def test_path_from_msg_with_no_waypoints_gives_an_empty_0x3_array() -> None:
+    msg = convert.path_to_msg(PathRequest("panda_link0", np.zeros((0, 3)),
+                                          np.array([0, 0, 0, 1.0]), 0.1))
+    assert convert.path_from_msg(msg).positions.shape == (0, 3)
+
+
+def test_path_to_msg_rejects_a_flag_count_that_differs_from_the_waypoints() -> None:
+    with pytest.raises(ValueError, match="2 flags for 3 waypoints"):
+        convert.path_to_msg(PathRequest("a", np.zeros((3, 3)), np.array([0, 0, 0, 1.0]), 0.1),
+                            mutable=[True, False])
+
+
+def test_joint_trajectory_round_trip_keeps_times_and_joints() -> None:
+    rng = np.random.default_rng(1)
+    times = np.array([0.0, 0.013, 0.5, 1.25])
+    joints = rng.uniform(-2, 2, (4, 7))
+    msg = convert.joint_trajectory(NAMES, times, joints, stamp=rospy.Time(12, 5))
+    assert msg.header.stamp == rospy.Time(12, 5)
+    back_times, back_joints = convert.joint_trajectory_to_arrays(msg, NAMES)
+    np.testing.assert_allclose(back_times, times, atol=1e-9)
+    np.testing.assert_array_equal(back_joints, joints)
+
+
+def test_joint_trajectory_to_arrays_reorders_joints_by_name() -> None:
+    msg = JointTrajectory(joint_names=list(reversed(NAMES)),
+                          points=[JointTrajectoryPoint(positions=list(range(7, 0, -1)),
+                                                       time_from_start=rospy.Duration(1))])
+    _, joints = convert.joint_trajectory_to_arrays(msg, NAMES)
+    np.testing.assert_array_equal(joints[0], np.arange(1, 8))
+
+
+def test_joint_trajectory_to_arrays_names_a_missing_joint_and_a_short_point() -> None:
+    msg = convert.joint_trajectory(NAMES[:6], [0.0], [np.zeros(6)])
+    with pytest.raises(ValueError, match="panda_joint7"):
+        convert.joint_trajectory_to_arrays(msg, NAMES)
+    msg = convert.joint_trajectory(NAMES, [0.0], [np.zeros(7)])
+    msg.points[0].positions = [0.0] * 5
+    with pytest.raises(ValueError, match=r"points\[0\].positions has 5 values"):
+        convert.joint_trajectory_to_arrays(msg, NAMES)
+
+
+def test_joint_state_round_trip_and_extra_joints_are_ignored() -> None:
+    q = np.linspace(-1, 1, 7)
+    msg = convert.joint_state_msg(NAMES, q, stamp=rospy.Time(3))
+    np.testing.assert_array_equal(convert.joint_positions(msg, NAMES), q)
+    with_fingers = JointState(name=["panda_finger_joint1", *reversed(NAMES)],
+                              position=[0.04, *reversed(q.tolist())])
+    np.testing.assert_array_equal(convert.joint_positions(with_fingers, NAMES), q)
+    with pytest.raises(ValueError, match="panda_joint1"):
+        convert.joint_positions(JointState(name=NAMES[1:], position=[0.0] * 6), NAMES)
+
+
+def test_wrench_round_trip_keeps_order_fx_fy_fz_tx_ty_tz_and_frame() -> None:
+    values = np.array([1.5, -2.0, 3.25, 0.1, -0.2, 0.3])
+    msg = convert.array_to_wrench(values, "ft_sensor", stamp=rospy.Time(7))
+    assert msg.header.frame_id == "ft_sensor" and msg.wrench.torque.y == -0.2
+    np.testing.assert_array_equal(convert.wrench_to_array(msg), values)
+    np.testing.assert_array_equal(convert.wrench_to_array(msg.wrench), values)
+
+
+def test_transform_round_trip_and_rotation_matches_the_quaternion_product() -> None:
+    angle = 0.7
+    quat = np.array([0.0, 0.0, np.sin(angle / 2), np.cos(angle / 2)])
+    tilt = np.array([np.sin(0.2), 0.0, 0.0, np.cos(0.2)])
+    composed = quaternion_multiply(quat, tilt)
+    msg = convert.matrix_to_transform(np.eye(4), "panda_link0", "board")
+    msg.transform.rotation.x, msg.transform.rotation.y = composed[0], composed[1]
+    msg.transform.rotation.z, msg.transform.rotation.w = composed[2], composed[3]
+    msg.transform.translation.x = 0.3
+    matrix = convert.transform_to_matrix(msg)
+    rz = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0],
+                   [0, 0, 1]])
+    rx = np.array([[1, 0, 0], [0, np.cos(0.4), -np.sin(0.4)], [0, np.sin(0.4), np.cos(0.4)]])
+    np.testing.assert_allclose(matrix[:3, :3], rz @ rx, atol=1e-12)
+    np.testing.assert_allclose(matrix[:3, 3], [0.3, 0, 0])
+    back = convert.transform_to_matrix(convert.matrix_to_transform(matrix, "a", "b"))
+    np.testing.assert_allclose(back, matrix, atol=1e-12)
