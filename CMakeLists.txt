@@ -37,7 +37,8 @@ include_directories(SYSTEM ${EIGEN3_INCLUDE_DIRS} ${orocos_kdl_INCLUDE_DIRS} ${c
 # The core: force math, kinematics. Free of ROS but for urdf/kdl_parser parsing.
 add_library(harness_core
   src/core/force.cpp
-  src/core/kinematics.cpp)
+  src/core/kinematics.cpp
+  src/core/kinematics_path.cpp)
 target_link_libraries(harness_core PUBLIC ${orocos_kdl_LIBRARIES} ${catkin_LIBRARIES})
 set_target_properties(harness_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
@@ -64,6 +65,7 @@ install(DIRECTORY src/core/include/harness_learning/
   DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
 # Python nodes: one line each.
 set(PYTHON_NODES
+  nodes/robot_description
   nodes/learning_server
   nodes/ideal_robot_node
 )
@@ -79,6 +81,16 @@ if(CATKIN_ENABLE_TESTING)
     test/gtest/test_force.cpp
     test/gtest/test_kinematics.cpp)
   target_link_libraries(test_core harness_core)
+  # The URDF the kinematics gtest loads, generated from urdf/ and config/robot.yaml.
+  add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/panda.urdf
+    COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${CMAKE_CURRENT_SOURCE_DIR}/src
+      ${PYTHON_EXECUTABLE} -m harness_learning.robot_description
+      -o ${CMAKE_CURRENT_BINARY_DIR}/panda.urdf
+    DEPENDS urdf/panda.urdf.in config/robot.yaml src/harness_learning/robot_description.py
+    WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  add_custom_target(test_core_urdf DEPENDS ${CMAKE_CURRENT_BINARY_DIR}/panda.urdf)
+  add_dependencies(test_core test_core_urdf)
   target_compile_definitions(test_core PRIVATE
-    HARNESS_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+    HARNESS_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+    HARNESS_TEST_URDF="${CMAKE_CURRENT_BINARY_DIR}/panda.urdf")
 endif()

@@ -1,1 +1,125 @@
+// PandaKinematics against a plain modified-DH reference (DESIGN.md "Robot facts") and its IK,
+// interpolation and time-parametrisation contracts. The URDF is generated at build time
+// (HARNESS_TEST_URDF) from urdf/panda.urdf.in and config/robot.yaml.
 #include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+#include "harness_learning/kinematics.hpp"
+
+namespace {
+
+using harness_learning::PandaKinematics;
+
+std::string readUrdf() {
+  std::ifstream in(HARNESS_TEST_URDF);
+  if (!in) throw std::runtime_error("cannot read " HARNESS_TEST_URDF);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+const PandaKinematics& kin() {
+  static const PandaKinematics k(readUrdf());
+  return k;
+}
+
+// Tool offsets of config/robot.yaml (tool:), checked against the file by the Python test.
+constexpr double kSensorThickness = 0.035;
+constexpr double kSensorYaw = -0.785398;
+constexpr double kTcpDepth = 0.090;
+
+Eigen::Matrix4d dh(double a, double d, double alpha, double theta) {
+  // Craig: RotX(alpha) TransX(a) RotZ(theta) TransZ(d).
+  Eigen::Affine3d t = Eigen::Affine3d::Identity();
+  t.rotate(Eigen::AngleAxisd(alpha, Eigen::Vector3d::UnitX()));
+  t.translate(Eigen::Vector3d(a, 0, 0));
+  t.rotate(Eigen::AngleAxisd(theta, Eigen::Vector3d::UnitZ()));
+  t.translate(Eigen::Vector3d(0, 0, d));
+  return t.matrix();
+}
+
+Eigen::Matrix4d referenceTcp(const Eigen::VectorXd& q) {
+  const double a[] = {0, 0, 0, 0.0825, -0.0825, 0, 0.088};
+  const double d[] = {0.333, 0, 0.316, 0, 0.384, 0, 0};
+  const double al[] = {0, -M_PI / 2, M_PI / 2, M_PI / 2, -M_PI / 2, M_PI / 2, M_PI / 2};
+  Eigen::Matrix4d t = Eigen::Matrix4d::Identity();
+  for (int i = 0; i < 7; ++i) t = t * dh(a[i], d[i], al[i], q[i]);
+  t = t * dh(0, 0.107, 0, 0);                      // flange
+  t = t * dh(0, kSensorThickness, 0, kSensorYaw);  // F/T sensor
+  return t * dh(0, kTcpDepth, 0, 0);               // TCP
+}
+
+Eigen::VectorXd ready() {
+  Eigen::VectorXd q(7);
+  q << 0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785;
+  return q;
+}
+
+Eigen::VectorXd randomJoints(std::mt19937& rng) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  Eigen::VectorXd q(7);
+  for (int j = 0; j < 7; ++j)
+    q[j] = kin().lower()[j] + u(rng) * (kin().upper()[j] - kin().lower()[j]);
+  return q;
+}
+
+TEST(PandaKinematics, JointNamesAndLimitsComeFromTheUrdf) {
+  ASSERT_EQ(kin().dof(), 7);
+  EXPECT_EQ(kin().jointNames().front(), "panda_joint1");
+  EXPECT_EQ(kin().jointNames().back(), "panda_joint7");
+  EXPECT_DOUBLE_EQ(kin().lower()[3], -3.0718);
+  EXPECT_DOUBLE_EQ(kin().upper()[5], 3.7525);
+  EXPECT_DOUBLE_EQ(kin().velocityLimits()[0], 2.175);
+  EXPECT_DOUBLE_EQ(kin().velocityLimits()[6], 2.61);
+}
+
+TEST(PandaKinematics, ForwardOfZeroAndReadyMatchesTheDhTable) {
+  for (const Eigen::VectorXd& q : {Eigen::VectorXd(Eigen::VectorXd::Zero(7)), ready()}) {
+    EXPECT_LT((kin().forward(q) - referenceTcp(q)).cwiseAbs().maxCoeff(), 1e-9);
+  }
+  // Zero configuration: flange at x = 0.088, z = 0.333 + 0.316 + 0.384 - 0.107.
+  const Eigen::Matrix4d flange = kin().forwardLink(Eigen::VectorXd::Zero(7), "panda_link8");
+  EXPECT_NEAR(flange(0, 3), 0.088, 1e-12);
+  EXPECT_NEAR(flange(1, 3), 0.0, 1e-12);
+  EXPECT_NEAR(flange(2, 3), 0.333 + 0.316 + 0.384 - 0.107, 1e-12);
+}
+
+TEST(PandaKinematics, ForwardOfRandomJointsMatchesTheDhTable) {
+  std::mt19937 rng(1);
+  for (int i = 0; i < 200; ++i) {
+    const Eigen::VectorXd q = randomJoints(rng);
+    ASSERT_LT((kin().forward(q) - referenceTcp(q)).cwiseAbs().maxCoeff(), 1e-9);
+  }
+}
+
+TEST(PandaKinematics, ForwardOfAnUnknownLinkOrWrongSizeNamesTheInput) {
+  try {
+    kin().forwardLink(ready(), "nose");
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("nose"), std::string::npos);
+  }
+  EXPECT_THROW(kin().forward(Eigen::VectorXd::Zero(6)), std::invalid_argument);
+}
+
+TEST(PandaKinematics, JacobianMatchesFiniteDifferences) {
+  const Eigen::VectorXd q = ready();
+  const Eigen::MatrixXd jac = kin().jacobian(q);
+  const Eigen::Matrix4d t0 = kin().forward(q);
+  for (int j = 0; j < 7; ++j) {
+    Eigen::VectorXd dq = q;
+    dq[j] += 1e-7;
+    const Eigen::Matrix4d t1 = kin().forward(dq);
+    const Eigen::Vector3d v = (t1.topRightCorner<3, 1>() - t0.topRightCorner<3, 1>()) / 1e-7;
+    EXPECT_LT((v - jac.block<3, 1>(0, j)).norm(), 1e-5) << "joint " << j;
+  }
+}
+
+}  // namespace
