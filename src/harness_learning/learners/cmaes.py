@@ -1,0 +1,186 @@
+"""CMA-ES (pycma) over the mutable waypoints' coordinates, behind the same ask/tell interface.
+
+The search space is the mutable waypoints' positions normalised by their boxes:
+z = (p − centre)/bound ∈ [−1, 1] per coordinate (waypoints with a zero bound are left where
+they are). pycma minimises, so it is told −S; a failed trial is told −FAILURE_SCORE (10⁶).
+The initial sigma is ``step`` [m] divided by the mean bound. pycma draws from numpy's global
+random state and from ``opts["randn"]``: the latter is given a RandomState of the learner's
+own (pickled with the strategy), the former is seeded, saved in the state and restored around
+every call into pycma, so a restored learner asks the same paths.
+"""
+
+from __future__ import annotations
+
+import base64
+import pickle
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import cma
+import numpy as np
+
+from harness_learning import scoring
+from harness_learning.learners.base import Learner, LearnerResult, TrialResult
+from harness_learning.learners.config import LearnerConfig
+from harness_learning.path import Path
+
+
+class CmaesLearner(Learner):
+    """``CmaesLearner(initial_path, config)``; population = config.population."""
+
+    kind = "cmaes"
+
+    def __init__(self, initial_path: Path, config: LearnerConfig | None = None,
+                 *, _restore: Mapping[str, Any] | None = None) -> None:
+        self.config = config or LearnerConfig(kind="cmaes")
+        self.initial_path = initial_path
+        self._free = [i for i in initial_path.mutable_indices
+                      if initial_path.waypoints[i].bound > 0.0]
+        if not self._free:
+            raise ValueError(f"path {initial_path.name!r} has no mutable waypoint with a "
+                             f"bound > 0 to learn")
+        bounds = np.array([initial_path.waypoints[i].bound for i in self._free])
+        if _restore is not None:
+            self._load(_restore)
+            return
+        self._trials = 0
+        self._generation = 0
+        self._best: tuple[Path, float, int] | None = None
+        self.best_history: list[float] = []
+        np_state = np.random.get_state()
+        np.random.seed(self.config.seed)
+        try:
+            self._es = cma.CMAEvolutionStrategy(
+                np.zeros(3 * len(self._free)), self.config.step / float(bounds.mean()),
+                {"bounds": [-1.0, 1.0], "popsize": self.config.population,
+                 "seed": self.config.seed + 1, "verbose": -9,
+                 "randn": np.random.RandomState(self.config.seed).randn, "verb_log": 0,
+                 "verb_disp": 0})
+            self._random_state = _np_state_to_json(np.random.get_state())
+        finally:
+            np.random.set_state(np_state)
+        self._new_generation()
+
+    def _path(self, z: np.ndarray) -> Path:
+        path = self.initial_path
+        for k, i in enumerate(self._free):
+            wp = self.initial_path.waypoints[i]
+            pos = np.clip(np.asarray(wp.centre) + wp.bound * z[3 * k: 3 * k + 3],
+                          wp.lower, wp.upper)
+            path = path.moved(i, pos)
+        return path
+
+    def _with_own_random(self, fn: Any) -> Any:
+        """Call fn() with numpy's global random state set to this learner's."""
+        np_state = np.random.get_state()
+        np.random.set_state(_np_state_from_json(self._random_state))
+        try:
+            out = fn()
+            self._random_state = _np_state_to_json(np.random.get_state())
+        finally:
+            np.random.set_state(np_state)
+        return out
+
+    def _new_generation(self) -> None:
+        self._solutions = [np.asarray(x, dtype=float)
+                           for x in self._with_own_random(self._es.ask)]
+        self._candidates = [self._path(x) for x in self._solutions]
+        self._scores: list[float | None] = [None] * len(self._candidates)
+
+    def ask(self) -> list[Path]:
+        return [p for p, s in zip(self._candidates, self._scores, strict=True) if s is None]
+
+    def tell(self, results: Sequence[TrialResult]) -> None:
+        for result in results:
+            j = next((j for j, (p, s) in enumerate(zip(self._candidates, self._scores,
+                                                       strict=True))
+                      if s is None and p == result.path), None)
+            if j is None:
+                raise ValueError(f"result for a path that is not an open candidate of "
+                                 f"generation {self._generation}")
+            score = float(result.score) if result.ok else scoring.FAILURE_SCORE
+            self._scores[j] = score
+            self._trials += 1
+            if result.ok and (self._best is None or score > self._best[1]):
+                self._best = (result.path, score, self._generation)
+            if all(s is not None for s in self._scores):
+                values = [-float(s) for s in self._scores]
+                self._with_own_random(lambda v=values: self._es.tell(self._solutions, v))
+                self.best_history.append(self._best[1] if self._best
+                                         else scoring.FAILURE_SCORE)
+                self._generation += 1
+                self._new_generation()
+
+    def stop(self) -> dict[str, Any]:
+        reasons: dict[str, Any] = {f"cma_{k}": v for k, v in self._es.stop().items()}
+        if self._trials >= self.config.budget:
+            reasons["budget"] = self.config.budget
+        if scoring.saturated(self.best_history, self.config.saturation_epsilon,
+                             self.config.saturation_generations):
+            reasons["saturation"] = {"epsilon": self.config.saturation_epsilon,
+                                     "generations": self.config.saturation_generations,
+                                     "best": self.best_history[-1]}
+        return reasons
+
+    @property
+    def result(self) -> LearnerResult | None:
+        if self._best is None:
+            return None
+        return LearnerResult(self._best[0], self._best[1], 1, self._best[2], self._trials)
+
+    @property
+    def generation(self) -> int:
+        return self._generation
+
+    @property
+    def trials(self) -> int:
+        return self._trials
+
+    def state(self) -> dict[str, Any]:
+        return {
+            "kind": self.kind,
+            "config": self.config.to_dict(),
+            "initial_path": self.initial_path.to_dict(),
+            "es": base64.b64encode(pickle.dumps(self._es)).decode(),
+            "random_state": self._random_state,
+            "generation": self._generation,
+            "trials": self._trials,
+            "best": None if self._best is None else
+            {"path": self._best[0].to_dict(), "score": self._best[1],
+             "generation": self._best[2]},
+            "best_history": list(self.best_history),
+            "solutions": [x.tolist() for x in self._solutions],
+            "scores": list(self._scores),
+        }
+
+    @classmethod
+    def from_state(cls, state: Mapping[str, Any]) -> CmaesLearner:
+        if state.get("kind") != cls.kind:
+            raise ValueError(f"learner state of kind {state.get('kind')!r}, expected {cls.kind!r}")
+        return cls(Path.from_dict(state["initial_path"]),
+                   LearnerConfig.from_dict(state["config"]), _restore=state)
+
+    def _load(self, s: Mapping[str, Any]) -> None:
+        # The state is this program's own checkpoint, written by state() above.
+        self._es = pickle.loads(base64.b64decode(s["es"]))
+        self._random_state = s["random_state"]
+        self._generation = int(s["generation"])
+        self._trials = int(s["trials"])
+        b = s["best"]
+        self._best = None if b is None else (Path.from_dict(b["path"]), float(b["score"]),
+                                             int(b["generation"]))
+        self.best_history = [float(v) for v in s["best_history"]]
+        self._solutions = [np.asarray(x, dtype=float) for x in s["solutions"]]
+        self._candidates = [self._path(x) for x in self._solutions]
+        self._scores = [None if v is None else float(v) for v in s["scores"]]
+
+
+def _np_state_to_json(st: tuple) -> dict[str, Any]:
+    name, keys, pos, has_gauss, cached = st
+    return {"name": name, "keys": [int(k) for k in keys], "pos": int(pos),
+            "has_gauss": int(has_gauss), "cached_gaussian": float(cached)}
+
+
+def _np_state_from_json(d: Mapping[str, Any]) -> tuple:
+    return (d["name"], np.asarray(d["keys"], dtype=np.uint32), d["pos"], d["has_gauss"],
+            d["cached_gaussian"])
