@@ -123,16 +123,32 @@ struct PandaKinematics::Impl {
     double mu = 1e-3;
     for (int it = 0; it < options.max_iterations; ++it) {
       if (converged(e)) return true;
-      const Eigen::Matrix<double, 6, 6> a =
-          jac * jac.transpose() + mu * Eigen::Matrix<double, 6, 6>::Identity();
-      const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt(a);
-      Eigen::VectorXd dq = jac.transpose() * ldlt.solve(e);
+      // Active set: a joint resting on a limit and pushed past it leaves the Jacobian, so the
+      // step moves the free joints along the boundary instead of being clamped away.
+      Eigen::MatrixXd jac_free = jac;
+      Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt;
+      Eigen::VectorXd dq;
+      for (int pass = 0; pass < 3; ++pass) {
+        ldlt.compute(jac_free * jac_free.transpose() +
+                     mu * Eigen::Matrix<double, 6, 6>::Identity());
+        dq = jac_free.transpose() * ldlt.solve(e);
+        bool changed = false;
+        for (Eigen::Index j = 0; j < n; ++j) {
+          const bool blocked =
+              (q[j] <= lower[j] && dq[j] < 0.0) || (q[j] >= upper[j] && dq[j] > 0.0);
+          if (blocked && !jac_free.col(j).isZero()) {
+            jac_free.col(j).setZero();
+            changed = true;
+          }
+        }
+        if (!changed) break;
+      }
       const double big = dq.cwiseAbs().maxCoeff();
       if (big > kMaxStep) dq *= kMaxStep / big;
       Eigen::VectorXd null_step = Eigen::VectorXd::Zero(n);
       if (options.rest_posture_weight > 0.0) {
         const Eigen::VectorXd pull = options.rest_posture_weight * (options.rest_posture - q);
-        null_step = pull - jac.transpose() * ldlt.solve(jac * pull);
+        null_step = pull - jac_free.transpose() * ldlt.solve(jac_free * pull);
         const double nbig = null_step.cwiseAbs().maxCoeff();
         if (nbig > kMaxNullStep) null_step *= kMaxNullStep / nbig;
       }

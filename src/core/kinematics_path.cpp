@@ -66,6 +66,22 @@ CartesianPath PandaKinematics::cartesianPath(const Eigen::VectorXd& q_start,
   const Eigen::Isometry3d start(forward(q));
   const Eigen::Quaterniond q_from(start.linear());
 
+  // Every waypoint must be reachable at the path orientation before any segment is resolved.
+  Eigen::VectorXd q_check = q;
+  for (Eigen::Index m = 0; m < positions.rows(); ++m) {
+    Eigen::Isometry3d goal = Eigen::Isometry3d::Identity();
+    goal.translation() = positions.row(m).transpose();
+    goal.linear() = q_path.toRotationMatrix();
+    Eigen::VectorXd q_goal;
+    if (!solve(goal, q_check, opt.restarts, q_goal)) {
+      throw std::invalid_argument("waypoint " + std::to_string(m) + " at " +
+                                  position(goal.translation()) +
+                                  " is unreachable: no IK solution within joint limits at the "
+                                  "path orientation");
+    }
+    q_check = q_goal;
+  }
+
   std::vector<Eigen::VectorXd> joints{q};
   std::vector<Eigen::Vector3d> points{start.translation()};
   Eigen::VectorXi waypoint_indices(positions.rows());
@@ -83,14 +99,6 @@ CartesianPath PandaKinematics::cartesianPath(const Eigen::VectorXd& q_start,
       target.linear() = (m == 0 ? q_from.slerp(s, q_path) : q_path).toRotationMatrix();
       Eigen::VectorXd q_new;
       if (!solve(target, q, 0, q_new) && !solve(target, q, opt.restarts, q_new)) {
-        Eigen::Isometry3d goal = Eigen::Isometry3d::Identity();
-        goal.translation() = p_to;
-        goal.linear() = q_path.toRotationMatrix();
-        Eigen::VectorXd q_goal;
-        if (k == steps || !solve(goal, q, opt.restarts, q_goal)) {
-          throw std::invalid_argument("waypoint " + std::to_string(m) + " at " + position(p_to) +
-                                      " is unreachable: no IK solution within joint limits");
-        }
         throw std::invalid_argument(segmentName(m) + ": the point at " +
                                     position(target.translation()) +
                                     " is unreachable: no IK solution within joint limits");

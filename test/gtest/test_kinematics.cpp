@@ -122,4 +122,115 @@ TEST(PandaKinematics, JacobianMatchesFiniteDifferences) {
   }
 }
 
+TEST(PandaKinematics, InverseRoundTripsRandomReachablePosesFromTheRestPosture) {
+  std::mt19937 rng(7);
+  int solved = 0;
+  const int n = 1000;
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Matrix4d target = kin().forward(randomJoints(rng));
+    try {
+      const Eigen::VectorXd q = kin().inverse(target, ready());
+      ASSERT_TRUE((q.array() >= kin().lower().array()).all());
+      ASSERT_TRUE((q.array() <= kin().upper().array()).all());
+      const Eigen::Matrix4d reached = kin().forward(q);
+      ASSERT_LT((reached.topRightCorner<3, 1>() - target.topRightCorner<3, 1>()).norm(), 1e-5);
+      const Eigen::AngleAxisd err(Eigen::Matrix3d(reached.topLeftCorner<3, 3>().transpose() *
+                                                  target.topLeftCorner<3, 3>()));
+      ASSERT_LT(err.angle(), 1e-4);
+      ++solved;
+    } catch (const std::invalid_argument&) {
+    }
+  }
+  EXPECT_GE(solved, static_cast<int>(std::ceil(0.995 * n)));
+}
+
+TEST(PandaKinematics, InverseOfAnUnreachablePoseNamesIt) {
+  Eigen::Matrix4d far = kin().forward(ready());
+  far(0, 3) = 1.5;
+  try {
+    kin().inverse(far, ready());
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("(1.500, "), std::string::npos) << e.what();
+  }
+}
+
+TEST(PandaKinematics, CartesianPathIsContinuousAlongRandomPaths) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> x(0.35, 0.6), y(-0.25, 0.25), z(0.05, 0.3);
+  Eigen::VectorXd down(4);
+  down << 1, 0, 0, 0;  // fingers pointing down
+  for (int trial = 0; trial < 20; ++trial) {
+    Eigen::MatrixXd wp(4, 3);
+    for (int m = 0; m < 4; ++m) wp.row(m) << x(rng), y(rng), z(rng);
+    const auto path = kin().cartesianPath(ready(), wp, down, 0.005, 0.1);
+    ASSERT_EQ(path.joints.rows(), path.positions.rows());
+    for (Eigen::Index k = 1; k < path.joints.rows(); ++k) {
+      ASSERT_LE((path.positions.row(k) - path.positions.row(k - 1)).norm(), 0.005 + 1e-9);
+      ASSERT_LE((path.joints.row(k) - path.joints.row(k - 1)).cwiseAbs().maxCoeff(), 0.1);
+      const Eigen::Vector3d p =
+          kin().forward(path.joints.row(k).transpose()).topRightCorner<3, 1>();
+      ASSERT_LT((p - path.positions.row(k).transpose()).norm(), 1e-5);
+    }
+    for (int m = 0; m < 4; ++m) {
+      const Eigen::Vector3d reached = path.positions.row(path.waypoint_indices[m]).transpose();
+      EXPECT_LT((reached - wp.row(m).transpose()).norm(), 1e-12);
+    }
+  }
+}
+
+TEST(PandaKinematics, CartesianPathNamesTheUnreachableWaypoint) {
+  Eigen::MatrixXd wp(3, 3);
+  wp << 0.45, 0.2, 0.03, 0.5, 0.1, 0.05, 1.4, -0.1, 0.05;
+  Eigen::VectorXd down(4);
+  down << 1, 0, 0, 0;
+  try {
+    kin().cartesianPath(ready(), wp, down);
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("waypoint 2 at (1.400, -0.100, 0.050) m is unreachable"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(PandaKinematics, CartesianPathRefusesJointJumpsNamingTheSegment) {
+  Eigen::MatrixXd wp(1, 3);
+  wp << 0.45, 0.2, 0.03;
+  Eigen::VectorXd down(4);
+  down << 1, 0, 0, 0;
+  try {
+    kin().cartesianPath(ready(), wp, down, 0.005, 1e-4);
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("segment 0"), std::string::npos) << e.what();
+  }
+}
+
+TEST(PandaKinematics, TimeParametrisationRespectsSpeedAndJointLimits) {
+  Eigen::MatrixXd wp(2, 3);
+  wp << 0.45, 0.2, 0.03, 0.55, -0.05, 0.02;
+  Eigen::VectorXd down(4);
+  down << 1, 0, 0, 0;
+  const auto path = kin().cartesianPath(ready(), wp, down);
+  for (double speed : {0.01, 0.05, 2.0}) {
+    const Eigen::VectorXd t = kin().timeParametrize(path.joints, path.positions, speed);
+    ASSERT_EQ(t[0], 0.0);
+    bool some_bound_tight = false;
+    for (Eigen::Index k = 1; k < t.size(); ++k) {
+      const double dt = t[k] - t[k - 1];
+      ASSERT_GT(dt, 0.0);
+      const double v = (path.positions.row(k) - path.positions.row(k - 1)).norm() / dt;
+      ASSERT_LE(v, speed * (1 + 1e-9));
+      const Eigen::VectorXd qd =
+          (path.joints.row(k) - path.joints.row(k - 1)).transpose().cwiseAbs() / dt;
+      ASSERT_TRUE((qd.array() <= kin().velocityLimits().array() * (1 + 1e-9)).all());
+      some_bound_tight = some_bound_tight || v > speed * (1 - 1e-9) ||
+                         (qd.array() >= kin().velocityLimits().array() * (1 - 1e-9)).any();
+    }
+    EXPECT_TRUE(some_bound_tight);  // durations are the bound, not padded
+  }
+  EXPECT_THROW(kin().timeParametrize(path.joints, path.positions, 0.0), std::invalid_argument);
+}
+
 }  // namespace
