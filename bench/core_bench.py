@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Benchmarks of the C++ core, measured side by side in one run.
 
 1. Force resampling (DESIGN §7) of 10 k and 100 k samples to N_r = 1000: core.resample_forces
