@@ -1,0 +1,17 @@
+# Camera node (thesis 4.2.1, 5.1.4; DESIGN.md §1–5). Loaded by harness_learning.vision
+# .load_camera_config and, as private parameters, by camera_node (launch/camera.launch).
+threshold: 15          # T of DESIGN §4 [grey levels, 0..255]: a pixel is "changed" where the
+                       # blurred difference image R_F exceeds it
+blur_kernel: 3         # [px] side of the square Gaussian kernel (odd) applied to R
+blur_sigma: 1.5        # [px] standard deviation of that Gaussian
+opening_kernel: 3      # [px] side of the square kernel of the morphological opening applied to
+                       # a clip's crop of the mask before counting components (1 = no opening)
+min_blob_area: 40      # [px] components smaller than this in a clip's crop are ignored (specks)
+timeout: 2.0           # [s] wall time a get_mask request waits for a frame newer than itself
+# Pixel rectangles in the top camera image (x right, y down, origin top-left; x, y of the
+# top-left corner, width and height, all in px), named after the clips in config/board.yaml.
+# PLACEHOLDERS for a 640x480 image: the sim-node helper replaces them with the regions the
+# simulation's top camera sees (World.clip_region_px).
+clip_regions:
+  clip1: {x: 200, y: 180, width: 80, height: 60}
+  clip2: {x: 380, y: 240, width: 80, height: 60}
