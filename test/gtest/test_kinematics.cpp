@@ -30,10 +30,20 @@ const PandaKinematics& kin() {
   return k;
 }
 
-// Tool offsets of config/robot.yaml (tool:), checked against the file by the Python test.
-constexpr double kSensorThickness = 0.035;
-constexpr double kSensorYaw = -0.785398;
-constexpr double kTcpDepth = 0.090;
+/// A `tool:` value [m or rad] of config/robot.yaml (flat "  key: value  # comment" lines).
+double toolValue(const std::string& key) {
+  std::ifstream in(HARNESS_SOURCE_DIR "/config/robot.yaml");
+  std::string line;
+  bool in_tool = false;
+  while (std::getline(in, line)) {
+    if (!line.empty() && line[0] != ' ' && line[0] != '#') in_tool = line.rfind("tool:", 0) == 0;
+    const auto pos = line.find(key + ":");
+    if (in_tool && pos != std::string::npos && line.find_first_not_of(' ') == pos) {
+      return std::stod(line.substr(pos + key.size() + 1));
+    }
+  }
+  throw std::runtime_error("tool." + key + " not found in config/robot.yaml");
+}
 
 Eigen::Matrix4d dh(double a, double d, double alpha, double theta) {
   // Craig: RotX(alpha) TransX(a) RotZ(theta) TransZ(d).
@@ -51,9 +61,9 @@ Eigen::Matrix4d referenceTcp(const Eigen::VectorXd& q) {
   const double al[] = {0, -M_PI / 2, M_PI / 2, M_PI / 2, -M_PI / 2, M_PI / 2, M_PI / 2};
   Eigen::Matrix4d t = Eigen::Matrix4d::Identity();
   for (int i = 0; i < 7; ++i) t = t * dh(a[i], d[i], al[i], q[i]);
-  t = t * dh(0, 0.107, 0, 0);                      // flange
-  t = t * dh(0, kSensorThickness, 0, kSensorYaw);  // F/T sensor
-  return t * dh(0, kTcpDepth, 0, 0);               // TCP
+  t = t * dh(0, 0.107, 0, 0);                                                             // flange
+  t = t * dh(0, toolValue("ft_sensor_thickness"), 0, toolValue("flange_to_sensor_yaw"));  // F/T
+  return t * dh(0, toolValue("tcp_depth"), 0, 0);                                         // TCP
 }
 
 Eigen::VectorXd ready() {
