@@ -177,12 +177,14 @@ class GeneticLearner(Learner):
     def _new_generation(self) -> None:
         parents = self._elites or [Record(self.initial_path)]
         keep = [r.path for r in self._elites] if self._elites else [self.initial_path]
-        children = [self._mutate(parents[k % len(parents)])
+        children = [self.make_child(parents[k % len(parents)])
                     for k in range(self.config.population - len(keep))]
         self._candidates = keep + children
         self._results = [None] * len(self._candidates)
 
-    def _mutate(self, parent: Record) -> Path:
+    def make_child(self, parent: Record) -> Path:
+        """A copy of ``parent.path`` with one mutable waypoint, drawn with P_i of the parent's
+        penalties, moved by a uniform step in [−step, step] m per axis inside its box."""
         path = parent.path
         mutable = path.mutable_indices
         p = scoring.mutation_probabilities(path, parent.penalties, parent.waypoint_samples)
