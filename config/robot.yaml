@@ -16,6 +16,7 @@ tool:
 
 kinematics:
   cartesian_step: 0.005        # [m] spacing of interpolated TCP points along straight segments
+  angular_step: 0.05           # [rad] largest TCP orientation change between interpolated points
   max_joint_step: 0.10         # [rad] largest joint change allowed between neighbouring points
   ik_restarts: 20              # random restarts before a pose is declared unreachable
   ik_position_tolerance: 1.0e-5    # [m]

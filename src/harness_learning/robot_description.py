@@ -86,12 +86,14 @@ class ToolConfig:
 class KinematicsConfig:
     """IK and interpolation settings (``kinematics:`` in robot.yaml) and the rest posture.
 
-    cartesian_step [m], max_joint_step [rad], ik_restarts [-], ik_position_tolerance [m],
+    cartesian_step [m], angular_step [rad], max_joint_step [rad], ik_restarts [-],
+    ik_position_tolerance [m],
     ik_orientation_tolerance [rad], rest_posture_weight [-], rest_posture (7,) [rad]
     (``robot.ready_pose``).
     """
 
     cartesian_step: float
+    angular_step: float
     max_joint_step: float
     ik_restarts: int
     ik_position_tolerance: float
@@ -116,6 +118,7 @@ class KinematicsConfig:
         rest = tuple(_number({"v": v}, "v", f"{path}: robot.ready_pose") for v in ready)
         return KinematicsConfig(
             cartesian_step=_number(kin, "cartesian_step", where, positive=True),
+            angular_step=_number(kin, "angular_step", where, positive=True),
             max_joint_step=_number(kin, "max_joint_step", where, positive=True),
             ik_restarts=restarts,
             ik_position_tolerance=_number(kin, "ik_position_tolerance", where, positive=True),
@@ -155,6 +158,7 @@ def panda_kinematics(robot_yaml: str | Path | None = None, tip_link: str = "tcp"
         orientation_tolerance=cfg.ik_orientation_tolerance,
         rest_posture_weight=cfg.rest_posture_weight,
         cartesian_step=cfg.cartesian_step,
+        angular_step=cfg.angular_step,
         max_joint_step=cfg.max_joint_step,
     )
 
