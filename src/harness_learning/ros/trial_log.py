@@ -1,0 +1,91 @@
+"""The supervisor's per-trial bookkeeping: wall-clock laps and the two log lines.
+
+Pure Python (no rospy) so the benchmark and the tests use exactly what the node uses.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from harness_learning import scoring
+from harness_learning.learners.base import LearnerResult, TrialResult
+
+
+class TrialClock:
+    """Wall-clock laps [s] of one trial. ``lap(name, own)`` closes the lap since the last one;
+    ``own`` laps are the supervisor's own work (ask, scoring, memory, markers), the others
+    wait on other nodes (execution, picture, restore)."""
+
+    def __init__(self) -> None:
+        self._start = self._last = time.monotonic()
+        self.laps: dict[str, float] = {}
+        self.own: float = 0.0
+
+    def lap(self, name: str, own: bool = True) -> float:
+        now = time.monotonic()
+        elapsed = now - self._last
+        self._last = now
+        self.laps[name] = self.laps.get(name, 0.0) + elapsed
+        if own:
+            self.own += elapsed
+        return elapsed
+
+    @property
+    def total(self) -> float:
+        """[s] since the clock was made."""
+        return time.monotonic() - self._start
+
+
+def initial_score(results: Sequence[TrialResult]) -> float | None:
+    """S_1 of the improvement (5.8): the score of the first trial, the initial path."""
+    return results[0].score if results else None
+
+
+def best_score(best: LearnerResult | None) -> float | None:
+    """The learner's best mean score so far (None before any successful trial)."""
+    return None if best is None else best.mean_score
+
+
+def improvement_percent(initial: float | None, best: float | None) -> float | None:
+    """100·I of (5.8) for the best score against the initial one; None when undefined
+    (no score yet, or the initial path failed)."""
+    if initial is None or best is None:
+        return None
+    if initial <= scoring.FAILURE_SCORE or best <= scoring.FAILURE_SCORE:
+        return None
+    if initial == 0.0 or best == 0.0:
+        return None
+    return 100.0 * float(scoring.improvement(np.array([initial, best]))[1])
+
+
+def _fmt(value: float | None, spec: str) -> str:
+    return "n/a" if value is None else format(value, spec)
+
+
+def trial_line(k: int, budget: int, generation: int, score: float, best: float | None,
+               initial: float | None) -> str:
+    """"trial 17/120 gen 3 score -171.0 best -48.2 improvement 254.5 %" (k from 1)."""
+    gain = improvement_percent(initial, best)
+    return (f"trial {k}/{budget} gen {generation} score {score:.1f} best {_fmt(best, '.1f')} "
+            f"improvement {_fmt(gain, '.1f')} %")
+
+
+def _duration(seconds: float) -> str:
+    seconds = max(0, round(seconds))
+    h, rest = divmod(seconds, 3600)
+    m, s = divmod(rest, 60)
+    return f"{h}h{m:02d}m{s:02d}s" if h else f"{m}m{s:02d}s"
+
+
+def progress_line(k: int, budget: int, done_here: int, elapsed: float, clock: TrialClock) -> str:
+    """Progress after trial k of `budget`: elapsed wall time [s] of this session, the mean
+    trial time over its `done_here` trials, the ETA of the budget, the supervisor's own time
+    in the last trial as a share of it."""
+    mean = elapsed / max(done_here, 1)
+    eta = mean * max(budget - k, 0)
+    share = 100.0 * clock.own / clock.total if clock.total > 0 else 0.0
+    return (f"progress {k}/{budget} ({100.0 * k / budget:.0f} %): elapsed {_duration(elapsed)}, "
+            f"{mean:.1f} s/trial, ETA {_duration(eta)}, supervisor overhead {share:.2f} %")

@@ -1,0 +1,51 @@
+"""The supervisor's per-trial log lines, improvement and wall-clock laps."""
+
+import time
+
+import pytest
+
+from harness_learning.ros.trial_log import (
+    TrialClock,
+    improvement_percent,
+    progress_line,
+    trial_line,
+)
+
+
+def test_trial_line_reports_best_against_initial_as_improvement_5_8():
+    line = trial_line(17, 120, 3, -171.0, -48.2, -171.0)
+    # (|1/-48.2| - |1/-171|) / |1/-171| = 171/48.2 - 1 = 2.5477 -> 254.8 %
+    assert line == "trial 17/120 gen 3 score -171.0 best -48.2 improvement 254.8 %"
+
+
+def test_improvement_is_undefined_before_a_score_or_after_a_failed_initial_path():
+    assert improvement_percent(None, -3.0) is None
+    assert improvement_percent(-3.0, None) is None
+    assert improvement_percent(-1.0e6, -3.0) is None
+    assert trial_line(1, 8, 0, -1.0e6, None, -1.0e6).endswith("best n/a improvement n/a %")
+
+
+def test_improvement_is_zero_for_the_initial_score_and_negative_when_worse():
+    assert improvement_percent(-10.0, -10.0) == pytest.approx(0.0)
+    assert improvement_percent(-10.0, -20.0) == pytest.approx(-50.0)
+
+
+def test_progress_line_has_elapsed_rate_eta_and_overhead_share():
+    clock = TrialClock()
+    time.sleep(0.02)
+    clock.lap("execute", own=False)
+    line = progress_line(4, 10, 2, 30.0, clock)
+    assert line.startswith("progress 4/10 (40 %): elapsed 0m30s, 15.0 s/trial, ETA 1m30s")
+    assert "supervisor overhead" in line
+
+
+def test_clock_separates_own_time_from_waiting():
+    clock = TrialClock()
+    time.sleep(0.03)
+    clock.lap("execute", own=False)
+    time.sleep(0.01)
+    clock.lap("score")
+    assert set(clock.laps) == {"execute", "score"}
+    assert clock.laps["execute"] >= 0.03
+    assert clock.own == pytest.approx(clock.laps["score"])
+    assert clock.own < clock.total
