@@ -1,1 +1,6 @@
-"""MuJoCo world of the harness board."""
+"""MuJoCo world of the harness board: cables, clips, fingers, F/T sensor and cameras."""
+
+from .config import BoardConfig, BoardConfigError, load_board_config
+from .world import World
+
+__all__ = ["BoardConfig", "BoardConfigError", "World", "load_board_config"]

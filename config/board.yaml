@@ -1,0 +1,126 @@
+# The simulated harness board (thesis ch. 3, fig. 6.1): chequered board, marker, three
+# connector blocks with their cable bundles, two clips, the fingers, the F/T sensor, cameras.
+# Loaded and validated by harness_learning.sim.load_board_config.
+# Frames: the board frame equals panda_link0 at the configured board pose; z = 0 is the table top.
+# Units: metres [m], radians [rad], kilograms [kg], newtons [N], seconds [s].
+# How to fit these numbers to a real bundle: docs/sim_parameters.md.
+
+board:
+  x_min: 0.30                 # [m] board extent in front of the robot
+  x_max: 0.75                 # [m]
+  y_min: -0.35                # [m]
+  y_max: 0.35                 # [m]
+  cell: 0.010                 # [m] side of one random-colour chequerboard cell (fig. 3.7)
+  texture_px_per_m: 2000      # [px/m] board texture resolution (0.5 mm per texel)
+  colour_seed: 7              # seed of the random cell colours (same board on every run)
+  marker_id: 0                # ArUco id, OpenCV DICT_4X4_50
+  marker_size: 0.050          # [m] side of the marker's black square
+  marker_position: [0.345, 0.300]  # [m] marker centre, the board's corner near the robot, +y side
+
+cables:
+  spc:                        # six-pole connector bundle
+    poles: 6
+    length: 0.55              # [m] from the connector block to the free end
+    diameter: 0.0060          # [m] bundle diameter (collision capsule and bending section)
+    mass: 0.022               # [kg] whole bundle (40 g/m)
+    bend_stiffness: 3.0e-4    # [N·m²] EI, bending stiffness of the bundle
+    twist_stiffness: 2.0e-4   # [N·m²] GJ, torsional stiffness
+    damping: 2.0e-4           # [N·m·s/rad] joint damping between neighbouring segments
+    armature: 2.0e-6          # [kg·m²] added joint inertia; keeps the stiff short segments stable
+    segments: 16              # rigid capsules the bundle is split into (speed vs. shape)
+    rgb: [0.75, 0.10, 0.10]   # colour [0..1]
+    connector_position: [0.465, 0.240]   # [m] where the bundle leaves its block
+    connector_yaw: -1.5708    # [rad] direction it leaves in; the bundle lies straight along it
+    connector_size: [0.030, 0.030, 0.020]  # [m] block extent along, across the bundle, height
+  tpc:                        # ten-pole connector bundle
+    poles: 10
+    length: 0.55
+    diameter: 0.0070
+    mass: 0.028
+    bend_stiffness: 4.0e-4
+    twist_stiffness: 2.5e-4
+    damping: 2.0e-4
+    armature: 2.0e-6
+    segments: 16
+    rgb: [0.10, 0.25, 0.80]
+    connector_position: [0.535, 0.240]
+    connector_yaw: -1.5708
+    connector_size: [0.030, 0.034, 0.022]
+  epc:                        # eleven-pole connector bundle
+    poles: 11
+    length: 0.55
+    diameter: 0.0075
+    mass: 0.030
+    bend_stiffness: 5.0e-4
+    twist_stiffness: 3.0e-4
+    damping: 2.0e-4
+    armature: 2.0e-6
+    segments: 16
+    rgb: [0.95, 0.95, 0.95]
+    connector_position: [0.430, 0.250]
+    connector_yaw: -1.5708
+    connector_size: [0.030, 0.034, 0.025]
+
+clips:
+  clip1:
+    position: [0.500, 0.020]  # [m] clip centre
+    yaw: 1.5708               # [rad] direction of the channel (bundles run along it)
+    length: 0.020             # [m] along the channel; this stretch of each bundle is hidden
+    channel_width: 0.0110     # [m] between the inner walls
+    channel_height: 0.0240    # [m] floor top to lip hinges: room for the three bundles stacked
+    floor: 0.0030             # [m] floor thickness
+    wall: 0.0040              # [m] wall thickness
+    chamfer: 0.0060           # [m] height of the 45° guide above the lips
+    lip_thickness: 0.0015     # [m] the two sprung lips closing the channel from above
+    lip_stiffness: 0.010      # [N·m/rad] hinge spring of each lip
+    lip_damping: 2.0e-5       # [N·m·s/rad] hinge damping of each lip
+    lip_preload: 0.20         # [rad] spring pre-load holding a closed lip on its stop
+    lip_max_angle: 1.45       # [rad] largest opening (downwards into the channel)
+    routing: [spc, tpc, epc]  # bundles routed through the clip, in this order
+  clip2:
+    position: [0.500, -0.180]
+    yaw: 1.5708
+    length: 0.020
+    channel_width: 0.0110
+    channel_height: 0.0240
+    floor: 0.0030
+    wall: 0.0040
+    chamfer: 0.0060
+    lip_thickness: 0.0015
+    lip_stiffness: 0.010
+    lip_damping: 2.0e-5
+    lip_preload: 0.20
+    lip_max_angle: 1.45
+    routing: [spc, tpc, epc]
+
+contact:
+  timestep: 0.001             # [s] physics step
+  solref: [0.004, 1.0]        # [s, 1] contact time constant and damping ratio (stiff: >= 2 steps)
+  solimp: [0.95, 0.99, 0.0005]  # impedance at zero / full penetration, width [m]
+  margin: 0.0005              # [m] contacts are detected this far before touching
+  friction: [0.6, 0.005, 0.0001]  # sliding, torsional [m], rolling [m] (cables, board, clips)
+  iterations: 30              # constraint solver iterations per step
+  weld_solref: [0.004, 1.0]   # [s, 1] stiffness of the finger–cable grasp constraint
+
+fingers:
+  gap: 0.016                  # [m] opening between the finger plates (along the sensor y; as the URDF)
+  plate: [0.008, 0.020]       # [m] plate thickness (sensor y), width (sensor x)
+  mass: 0.35                  # [kg] everything below the sensor origin (plates, strikers)
+  grasp_radius: 0.020         # [m] grasp() takes the bundle whose axis is this close to the TCP
+
+sensor:                       # the wrist F/T sensor (Nordbo-like)
+  force_noise: 0.05           # [N] std of white noise on each force component
+  torque_noise: 0.003         # [N·m] std on each torque component
+  bias: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # [N, N·m] constant offset added to every reading
+
+top_camera:                   # fixed 2D camera over the board (thesis 3.3.2)
+  width: 640                  # [px]
+  height: 480                 # [px]
+  fovy: 40.0                  # [deg] vertical field of view (along panda_link0 x)
+  position: [0.525, 0.0, 0.90]  # [m] in panda_link0, looking straight down
+
+wrist_camera:                 # RealSense-like camera on the fingers (thesis 3.3.1)
+  width: 640
+  height: 480
+  fovy: 42.0
+  position: [0.060, 0.0, 0.010]  # [m] in the sensor frame; looks along the fingers (sensor z)

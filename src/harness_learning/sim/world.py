@@ -1,0 +1,364 @@
+"""The simulated harness world: MuJoCo physics of the board, cables, clips, fingers and sensors.
+
+Frames: every pose and point is in panda_link0 (z = 0 is the table top) unless stated; the
+wrench is in the F/T sensor frame (z along the fingers). Units: m, rad, s, N, N·m.
+The arm is kinematic: the fingers (a mocap flange body and its child "fingers") follow
+FK of the commanded joints exactly; only the cables and clip lips are simulated.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from .config import BoardConfig, load_board_config, load_tool_config
+from .model import build_mjcf, clip_lip_length, clip_top, rotation_z
+from .state import WorldState, capture_state, restore_state
+
+
+def _mat_to_quat(R: np.ndarray) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).reshape(9))
+    return q
+
+
+class World:
+    """The MuJoCo harness board behind the robot's interface (see contract.md)."""
+
+    def __init__(self, board: BoardConfig, robot_yaml: str | None = None, seed: int = 0,
+                 noise: bool = True, kinematics: Any = None) -> None:
+        self.board = board
+        self.tool = load_tool_config(robot_yaml)
+        if kinematics is None:
+            from harness_learning import core
+            from harness_learning.robot_description import urdf_xml
+            kinematics = core.PandaKinematics(urdf_xml(robot_yaml))
+        self.kinematics = kinematics
+        self.xml, self._assets = build_mjcf(board, self.tool)
+        self.model = mujoco.MjModel.from_xml_string(self.xml, self._assets)
+        self.data = mujoco.MjData(self.model)
+        self.noise = noise
+        self._rng = np.random.default_rng(seed)
+        m = self.model
+        self._mocap = m.body("flange").mocapid[0]
+        self._grasp_eq = m.equality("grasp").id
+        self._fingers = m.body("fingers").id
+        self._grip_site = m.site("grip").id
+        self._board_body = m.body("board").id
+        self._board_pos0 = m.body_pos[self._board_body].copy()
+        self._cables = {name: self._cable_bodies(name) for name in board.cables}
+        self._seg_len = {n: c.length / c.segments for n, c in board.cables.items()}
+        self._hinges = {n: (m.joint(f"{n}_hinge_l").id, m.joint(f"{n}_hinge_r").id)
+                        for n in board.clips}
+        self._renderers: dict[str, mujoco.Renderer] = {}
+        self._board_pose = (0.0, 0.0, 0.0)
+        self.grasped: str | None = None
+        self._q = np.asarray(self.tool.ready_pose, dtype=float)
+        self._set_flange(self._flange_pose(self._q))
+        mujoco.mj_forward(m, self.data)
+        self._tare = self._static_weight_reading()
+        self._settle(0.3)
+        self._states: dict[str, WorldState] = {}
+        self.save_state("initial")
+
+    @classmethod
+    def from_files(cls, board_yaml: str | Path, robot_yaml: str | None = None,
+                   seed: int = 0, noise: bool = True) -> World:
+        return cls(load_board_config(board_yaml), robot_yaml=robot_yaml, seed=seed, noise=noise)
+
+    # ---- time and motion --------------------------------------------------------------
+    @property
+    def dt(self) -> float:
+        """Physics step [s]."""
+        return float(self.model.opt.timestep)
+
+    @property
+    def time(self) -> float:
+        """Simulation time [s]."""
+        return float(self.data.time)
+
+    @property
+    def joint_positions(self) -> np.ndarray:
+        """(7,) commanded = actual joint positions [rad] of the kinematic arm."""
+        return self._q.copy()
+
+    def _flange_pose(self, q: np.ndarray) -> np.ndarray:
+        return np.asarray(self.kinematics.forward_link(q, "panda_link8"), dtype=float)
+
+    def _set_flange(self, T: np.ndarray) -> None:
+        self.data.mocap_pos[self._mocap] = T[:3, 3]
+        self.data.mocap_quat[self._mocap] = _mat_to_quat(T[:3, :3])
+
+    def step(self, q_command: np.ndarray, n: int = 1) -> None:
+        """Set the arm's joints to q_command (7,) [rad] and advance the physics n steps; the
+        fingers move from their previous pose to FK(q_command) linearly over the n steps."""
+        q = np.asarray(q_command, dtype=float).reshape(-1)
+        if q.shape != (7,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"q_command = {q_command!r}: expected 7 finite joint angles [rad]")
+        if n < 1:
+            raise ValueError(f"n = {n}: at least one step")
+        T = self._flange_pose(q)
+        p0 = self.data.mocap_pos[self._mocap].copy()
+        q0 = self.data.mocap_quat[self._mocap].copy()
+        q1 = _mat_to_quat(T[:3, :3])
+        if np.dot(q0, q1) < 0:
+            q1 = -q1
+        for i in range(1, n + 1):
+            s = i / n
+            self.data.mocap_pos[self._mocap] = (1 - s) * p0 + s * T[:3, 3]
+            quat = (1 - s) * q0 + s * q1
+            self.data.mocap_quat[self._mocap] = quat / np.linalg.norm(quat)
+            mujoco.mj_step(self.model, self.data)
+        self._q = q
+
+    def _settle(self, seconds: float) -> None:
+        for _ in range(round(seconds / self.dt)):
+            mujoco.mj_step(self.model, self.data)
+
+    # ---- sensing ------------------------------------------------------------------------
+    def _raw_wrench(self) -> np.ndarray:
+        return np.concatenate([self.data.sensor("ft_force").data,
+                               self.data.sensor("ft_torque").data])
+
+    def _static_weight_reading(self) -> np.ndarray:
+        """The reading of the unloaded sensor with the fingers pointing straight down: the
+        offset a real sensor is tared with. Subtracted from every wrench()."""
+        m, d = self.model, self.data
+        saved = (d.mocap_pos[self._mocap].copy(), d.mocap_quat[self._mocap].copy())
+        d.mocap_quat[self._mocap] = [0.0, 1.0, 0.0, 0.0]  # flange z down
+        active = d.eq_active[self._grasp_eq]
+        d.eq_active[self._grasp_eq] = 0
+        mujoco.mj_forward(m, d)
+        w = self._raw_wrench()
+        d.mocap_pos[self._mocap], d.mocap_quat[self._mocap] = saved
+        d.eq_active[self._grasp_eq] = active
+        mujoco.mj_forward(m, d)
+        return w
+
+    def wrench(self) -> np.ndarray:
+        """(6,) [Fx, Fy, Fz, Tx, Ty, Tz] [N, N·m]: what the flange exerts on the fingers at the
+        sensor origin, in the sensor frame, tared with the fingers pointing down, plus the
+        configured bias and (if noise) Gaussian noise."""
+        w = self._raw_wrench() - self._tare + np.asarray(self.board.sensor.bias)
+        if self.noise:
+            s = self.board.sensor
+            w = w + self._rng.normal(0.0, 1.0, 6) * np.array([s.force_noise] * 3
+                                                             + [s.torque_noise] * 3)
+        return w
+
+    # ---- grasp --------------------------------------------------------------------------
+    def grip_point(self) -> np.ndarray:
+        """(3,) [m] the finger–cable contact point, d_sc along the fingers."""
+        return self.data.site_xpos[self._grip_site].copy()
+
+    def _nearest_segment(self, p: np.ndarray) -> tuple[str, int, float]:
+        best = ("", -1, math.inf)
+        for name, bodies in self._cables.items():
+            a = self.data.xpos[bodies]
+            axis = self.data.xmat[bodies].reshape(-1, 3, 3)[:, :, 0]
+            t = np.clip(np.einsum("ij,ij->i", p - a, axis), 0.0, self._seg_len[name])
+            dist = np.linalg.norm(a + t[:, None] * axis - p, axis=1)
+            i = int(np.argmin(dist))
+            if dist[i] < best[2]:
+                best = (name, i, float(dist[i]))
+        return best
+
+    def grasp(self) -> bool:
+        """Close the fingers on the bundle nearest to the grip point: a weld between the
+        fingers and that cable segment at their current relative pose. False (nothing
+        grasped) if no bundle axis is within fingers.grasp_radius."""
+        m, d = self.model, self.data
+        p = self.grip_point()
+        name, seg, dist = self._nearest_segment(p)
+        if dist > self.board.fingers.grasp_radius:
+            return False
+        body = self._cables[name][seg]
+        R1 = d.xmat[self._fingers].reshape(3, 3)
+        R2 = d.xmat[body].reshape(3, 3)
+        anchor = R2.T @ (p - d.xpos[body])  # grip point in the segment frame
+        relpos = R1.T @ (p - d.xpos[self._fingers])  # grip point in the fingers frame
+        relquat = _mat_to_quat(R1.T @ R2)
+        e = self._grasp_eq
+        m.eq_obj2id[e] = body
+        m.eq_data[e, 0:3] = anchor
+        m.eq_data[e, 3:6] = relpos
+        m.eq_data[e, 6:10] = relquat
+        m.eq_data[e, 10] = 1.0
+        d.eq_active[e] = 1
+        self.grasped = name
+        return True
+
+    def release(self) -> None:
+        """Open the fingers: the grasp weld is switched off."""
+        self.data.eq_active[self._grasp_eq] = 0
+        self.grasped = None
+
+    # ---- cables and clips ---------------------------------------------------------------
+    def _cable_bodies(self, name: str) -> np.ndarray:
+        m = self.model
+        n = self.board.cables[name].segments
+        names = [f"{name}B_first"] + [f"{name}B_{i}" for i in range(1, n - 1)] + [
+            f"{name}B_last"]
+        return np.array([m.body(b).id for b in names])
+
+    def _check_cable(self, cable: str) -> None:
+        if cable not in self._cables:
+            raise KeyError(f"cable {cable!r} is not on the board (known: {sorted(self._cables)})")
+
+    def _check_clip(self, clip: str) -> None:
+        if clip not in self._hinges:
+            raise KeyError(f"clip {clip!r} is not on the board (known: {sorted(self._hinges)})")
+
+    def cable_points(self, cable: str) -> np.ndarray:
+        """(segments + 1, 3) [m] points on the cable axis from the connector to the free end."""
+        self._check_cable(cable)
+        b = self._cables[cable]
+        last = self.data.xpos[b[-1]] + self.data.xmat[b[-1]].reshape(3, 3)[:, 0] * self._seg_len[
+            cable]
+        return np.vstack([self.data.xpos[b], last])
+
+    def _clip_frame(self, clip: str) -> np.ndarray:
+        T = np.eye(4)
+        bid = self.model.body(clip).id
+        T[:3, :3] = self.data.xmat[bid].reshape(3, 3)
+        T[:3, 3] = self.data.xpos[bid]
+        return T
+
+    def cable_in_clip(self, cable: str, clip: str) -> bool:
+        """True if the cable axis passes through the clip's channel below the closed lips."""
+        self._check_cable(cable)
+        self._check_clip(clip)
+        c = self.board.clips[clip]
+        pts = self.cable_points(cable)
+        fine = np.vstack([pts[:-1] + s * (pts[1:] - pts[:-1]) for s in np.linspace(0, 1, 8)])
+        T = self._clip_frame(clip)
+        local = (fine - T[:3, 3]) @ T[:3, :3]
+        inside = ((np.abs(local[:, 0]) <= 0.5 * c.length)
+                  & (np.abs(local[:, 1]) <= 0.5 * c.channel_width)
+                  & (local[:, 2] >= c.floor) & (local[:, 2] <= clip_top(c)))
+        return bool(np.any(inside))
+
+    def clip_deflection(self, clip: str) -> float:
+        """[m] the larger lip-tip displacement of the clip's two lips from their closed stop."""
+        self._check_clip(clip)
+        lip = clip_lip_length(self.board.clips[clip])
+        angles = [self.data.qpos[self.model.jnt_qposadr[j]] for j in self._hinges[clip]]
+        return float(max(2.0 * lip * math.sin(0.5 * max(a, 0.0)) for a in angles))
+
+    def contact_penetration(self) -> float:
+        """[m] deepest current contact penetration (0 if none): −min(contact.dist)."""
+        if self.data.ncon == 0:
+            return 0.0
+        return float(max(0.0, -np.min(self.data.contact.dist[: self.data.ncon])))
+
+    # ---- board pose ---------------------------------------------------------------------
+    def set_board_pose(self, x: float, y: float, yaw: float) -> None:
+        """Shift the board by (x, y) [m] and rotate it by yaw [rad] about its centre, relative
+        to its configured pose; cables keep their configuration relative to the board."""
+        for k, v in (("x", x), ("y", y), ("yaw", yaw)):
+            if not math.isfinite(v):
+                raise ValueError(f"board pose {k} = {v!r}: not finite")
+        b = self._board_body
+        self.model.body_pos[b] = self._board_pos0 + np.array([x, y, 0.0])
+        self.model.body_quat[b] = _mat_to_quat(rotation_z(yaw))
+        self._board_pose = (float(x), float(y), float(yaw))
+        mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def board_pose(self) -> tuple[float, float, float]:
+        """(x, y, yaw) [m, m, rad] of the board relative to its configured pose."""
+        return self._board_pose
+
+    # ---- states -------------------------------------------------------------------------
+    def save_state(self, name: str) -> None:
+        """Remember the whole physical state (cables, lips, fingers, grasp) under name."""
+        self._states[name] = capture_state(self)
+
+    def restore_state(self, name: str) -> None:
+        if name not in self._states:
+            raise KeyError(f"world state {name!r} was never saved (known: {sorted(self._states)})")
+        restore_state(self, self._states[name])
+
+    def reset(self, name: str | None = None) -> None:
+        """Restore the initial state, or the named one."""
+        self.restore_state("initial" if name is None else name)
+
+    @property
+    def state_names(self) -> list[str]:
+        return sorted(self._states)
+
+    # ---- cameras ------------------------------------------------------------------------
+    def _renderer(self, camera: str) -> mujoco.Renderer:
+        if camera not in self._renderers:
+            cfg = self._camera_config(camera)
+            self._renderers[camera] = mujoco.Renderer(self.model, cfg.height, cfg.width)
+        return self._renderers[camera]
+
+    def _camera_config(self, camera: str):
+        if camera in ("top", "top_camera"):
+            return self.board.top_camera
+        if camera in ("wrist", "wrist_camera"):
+            return self.board.wrist_camera
+        raise KeyError(f"camera {camera!r}: expected 'top' or 'wrist'")
+
+    def _render(self, camera: str) -> np.ndarray:
+        r = self._renderer(camera)
+        r.update_scene(self.data, camera="top" if camera.startswith("top") else "wrist")
+        return np.ascontiguousarray(r.render()[:, :, ::-1])
+
+    def render_top(self) -> np.ndarray:
+        """H×W×3 BGR uint8 image of the fixed top camera."""
+        return self._render("top")
+
+    def render_wrist(self) -> np.ndarray:
+        """H×W×3 BGR uint8 image of the wrist camera."""
+        return self._render("wrist")
+
+    def camera_info(self, name: str) -> dict:
+        """width, height [px], K (3×3 pinhole, square pixels), frame_id of a camera."""
+        cfg = self._camera_config(name)
+        f = 0.5 * cfg.height / math.tan(math.radians(cfg.fovy) / 2)
+        K = np.array([[f, 0.0, 0.5 * cfg.width], [0.0, f, 0.5 * cfg.height], [0.0, 0.0, 1.0]])
+        frame = "top_camera" if name.startswith("top") else "wrist_camera"
+        return {"width": cfg.width, "height": cfg.height, "K": K, "frame_id": frame}
+
+    def camera_pose(self, name: str) -> np.ndarray:
+        """(4,4) pose in panda_link0 of the camera's optical frame (x right, y down, z ahead)."""
+        self._camera_config(name)
+        cam = self.model.camera("top" if name.startswith("top") else "wrist").id
+        T = np.eye(4)
+        T[:3, :3] = self.data.cam_xmat[cam].reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
+        T[:3, 3] = self.data.cam_xpos[cam]
+        return T
+
+    def project(self, name: str, points: np.ndarray) -> np.ndarray:
+        """(N,2) pixel coordinates (u right, v down) of (N,3) points [m] in panda_link0."""
+        T = self.camera_pose(name)
+        p = (np.atleast_2d(points) - T[:3, 3]) @ T[:3, :3]
+        uvw = p @ self.camera_info(name)["K"].T
+        return uvw[:, :2] / uvw[:, 2:3]
+
+    def clip_region_px(self, clip: str, margin: float = 0.012) -> tuple[int, int, int, int]:
+        """(x, y, w, h) [px] of the clip in the top image, extended by margin [m] along the
+        channel on both ends so that the bundle is seen entering and leaving the clip."""
+        self._check_clip(clip)
+        c = self.board.clips[clip]
+        T = self._clip_frame(clip)
+        hx = 0.5 * c.length + margin
+        hy = 0.5 * c.channel_width + c.wall + c.chamfer
+        corners = np.array([[sx * hx, sy * hy, z] for sx in (-1, 1) for sy in (-1, 1)
+                            for z in (0.0, clip_top(c) + c.chamfer)])
+        uv = self.project("top", corners @ T[:3, :3].T + T[:3, 3])
+        x0, y0 = np.floor(uv.min(axis=0)).astype(int)
+        x1, y1 = np.ceil(uv.max(axis=0)).astype(int)
+        return int(x0), int(y0), int(x1 - x0), int(y1 - y0)
+
+    def close(self) -> None:
+        """Free the renderers' GL contexts."""
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()
