@@ -69,6 +69,7 @@ set(PYTHON_NODES
   nodes/learning_server
   nodes/ideal_robot_node
   nodes/camera_node
+  nodes/report
 )
 if(PYTHON_NODES)
   catkin_install_python(PROGRAMS ${PYTHON_NODES} DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
