@@ -1,0 +1,100 @@
+#!/usr/bin/env python3
+"""The learning server's own time per trial as a fraction of the path's duration.
+
+A 10-waypoint path whose trajectory lasts 10 s; per trial the server validates the goal,
+plans it (core cartesian_path + time_parametrize), builds the JointTrajectory message, and
+turns every wrench sample of the motion (1 kHz, the real sensor's rate) into contact force,
+then resamples to N_r. The same pure functions the node calls; no roscore needed.
+Target: total <= 1 % of the path duration.
+
+    python bench/server_bench.py [--trials 20] [--rate 1000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from harness_learning import core
+from harness_learning.execution import (
+    ForceRecorder,
+    PathRequest,
+    ServerConfig,
+    plan_path,
+    validate_path,
+)
+from harness_learning.robot_description import urdf_xml
+from harness_learning.ros import convert
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGET_DURATION = 10.0  # [s]
+READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])  # [rad]
+DOWN = np.array([1.0, 0.0, 0.0, 0.0])
+# 10 waypoints of a cable-routing-like zigzag over the board [m] in panda_link0.
+WAYPOINTS = np.array([[0.45, 0.20, 0.10], [0.47, 0.15, 0.06], [0.50, 0.10, 0.05],
+                      [0.52, 0.05, 0.07], [0.50, 0.00, 0.05], [0.53, -0.03, 0.04],
+                      [0.55, -0.06, 0.06], [0.52, -0.10, 0.05], [0.55, -0.14, 0.03],
+                      [0.56, -0.18, 0.03]])
+
+
+def timed(fn, *args, **kwargs):
+    start = time.perf_counter()
+    value = fn(*args, **kwargs)
+    return value, time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--trials", type=int, default=20)
+    parser.add_argument("--rate", type=float, default=1000.0, help="wrench rate [Hz]")
+    args = parser.parse_args()
+    config = ServerConfig.from_yaml(ROOT / "config" / "robot.yaml")
+    kinematics = core.PandaKinematics(urdf_xml(), config.base_frame, config.tip_frame)
+
+    # Pick the speed that makes the trajectory last 10 s (joint limits do not bind here).
+    probe = PathRequest(config.base_frame, WAYPOINTS, DOWN, 0.05)
+    plan = plan_path(kinematics, READY, probe, config.cartesian_step)
+    speed = 0.05 * plan.duration / TARGET_DURATION
+    request = PathRequest(config.base_frame, WAYPOINTS, DOWN, speed)
+    plan = plan_path(kinematics, READY, request, config.cartesian_step)
+    duration = plan.duration
+    n_samples = round(duration * args.rate)
+    rng = np.random.default_rng(0)
+    wrench_msgs = [convert.array_to_wrench(w, "ft_sensor")
+                   for w in rng.normal(0.0, 2.0, (n_samples, 6))]
+
+    rows = {"validate": [], "plan": [], "message": [], "forces": [], "resample": []}
+    for _ in range(args.trials):
+        checked, t = timed(validate_path, request, config)
+        rows["validate"].append(t)
+        trial_plan, t = timed(plan_path, kinematics, READY, checked, config.cartesian_step)
+        rows["plan"].append(t)
+        _, t = timed(convert.joint_trajectory, config.joint_names, trial_plan.times,
+                     trial_plan.joints)
+        rows["message"].append(t)
+        recorder = ForceRecorder(config.d_sc, config.force_limit, core)
+        start = time.perf_counter()
+        for msg in wrench_msgs:  # the wrench callback's work, sample by sample
+            recorder.add(convert.wrench_to_array(msg))
+        rows["forces"].append(time.perf_counter() - start)
+        _, t = timed(recorder.resampled, config.n_r)
+        rows["resample"].append(t)
+
+    print(f"path: {len(WAYPOINTS)} waypoints, {len(plan.times)} trajectory points, "
+          f"speed {speed:.4f} m/s, duration {duration:.2f} s, {n_samples} wrench samples "
+          f"at {args.rate:.0f} Hz; median of {args.trials} trials")
+    print(f"{'part':<10} {'time [ms]':>10} {'of duration':>12}")
+    total = 0.0
+    for name, times in rows.items():
+        median = float(np.median(times))
+        total += median
+        print(f"{name:<10} {1e3 * median:>10.3f} {100 * median / duration:>11.4f}%")
+    print(f"{'total':<10} {1e3 * total:>10.3f} {100 * total / duration:>11.4f}%   "
+          f"(target <= 1 %: {'met' if total / duration <= 0.01 else 'NOT met'})")
+
+
+if __name__ == "__main__":
+    main()
