@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from harness_learning.learners.config import LearnerConfig
 from harness_learning.path import Path
 from harness_learning.scoring import FAILURE_SCORE
 
@@ -123,9 +124,11 @@ class LearnerResult:
 
 
 class Learner(ABC):
-    """Ask/tell optimiser over paths. Subclasses set ``kind`` (the name in config and state)."""
+    """Ask/tell optimiser over paths. Subclasses set ``kind`` (the name in config and state)
+    and ``config`` (the LearnerConfig they were built with: budget, score_kind, ...)."""
 
     kind: str = ""
+    config: LearnerConfig
 
     @abstractmethod
     def ask(self) -> list[Path]:
