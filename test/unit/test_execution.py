@@ -15,6 +15,7 @@ from harness_learning.execution import (
     interpolate_joints,
     joint_error,
     matrix_to_quaternion,
+    plan_path,
     validate_path,
 )
 from harness_learning.ideal_robot_model import IdealRobotConfig, SpringProfile, TrajectoryFollower
@@ -190,3 +191,29 @@ def test_follower_follows_in_time_and_starts_from_where_it_was() -> None:
     np.testing.assert_allclose(follower.position(20.025), 1.5 * np.ones(7))
     with pytest.raises(ValueError, match="must not decrease"):
         follower.command(0.0, np.array([1.0, 0.5]), np.zeros((2, 7)), 0.0)
+
+
+@pytest.fixture(scope="module")
+def kinematics():
+    from harness_learning.robot_description import urdf_xml
+
+    return core.PandaKinematics(urdf_xml(), CFG.base_frame, CFG.tip_frame)
+
+
+READY = np.array(ROBOT_YAML["robot"]["ready_pose"])
+
+
+def test_plan_path_starts_at_the_current_joints_and_ends_on_the_last_waypoint(kinematics):
+    plan = plan_path(kinematics, READY, validate_path(request(), CFG), CFG.cartesian_step)
+    np.testing.assert_allclose(plan.joints[0], READY, atol=1e-9)
+    assert plan.times[0] == 0.0 and np.all(np.diff(plan.times) > 0.0)
+    assert len(plan.waypoint_indices) == len(GOOD)
+    assert np.all(np.diff(plan.waypoint_times) > 0.0) and plan.waypoint_times[-1] == plan.duration
+    end = kinematics.forward(plan.joints[-1])[:3, 3]
+    assert np.linalg.norm(end - GOOD[-1]) < 1e-4
+
+
+def test_plan_path_turns_an_unreachable_waypoint_into_a_goal_error(kinematics):
+    far = request(positions=[[0.4, 0.0, 0.3], [0.85, 0.6, 0.0]])
+    with pytest.raises(GoalError, match=r"planning failed: waypoint 1 at \(0.850, 0.600, 0.000\)"):
+        plan_path(kinematics, READY, validate_path(far, CFG), CFG.cartesian_step)
