@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from .config import BoardConfig, CableConfig, ClipConfig, ToolConfig
+from .config import BoardConfig, CableConfig, ClipConfig, ContactConfig, ToolConfig
 from .textures import board_texture, png_bytes
 
 BOARD_THICKNESS = 0.004  # [m] board plate, its top at z = 0
@@ -45,7 +45,7 @@ def clip_top(clip: ClipConfig) -> float:
     return clip.floor + clip.channel_height
 
 
-def _cable_xml(c: CableConfig, contact_margin: float) -> str:
+def _cable_xml(c: CableConfig, ct: ContactConfig) -> str:
     r = 0.5 * c.diameter
     second_moment = math.pi * c.diameter**4 / 64.0  # [m⁴] of a solid round section
     young = c.bend_stiffness / second_moment  # [Pa]
@@ -59,7 +59,7 @@ def _cable_xml(c: CableConfig, contact_margin: float) -> str:
               size="{_f(ax / 2, ay / 2, c.connector_size[2] / 2)}" rgba="0.25 0.25 0.28 1"
               contype="1" conaffinity="0"/>
         <composite prefix="{c.name}" type="cable" curve="s" count="{c.segments + 1} 1 1"
-                   size="{c.length:.6g}" offset="{_f(0, 0, r + contact_margin + 1e-4)}"
+                   size="{c.length:.6g}" offset="{_f(0, 0, r + ct.margin + 1e-4)}"
                    initial="none">
           <plugin plugin="mujoco.elasticity.cable">
             <config key="twist" value="{shear:.6g}"/>
@@ -68,7 +68,8 @@ def _cable_xml(c: CableConfig, contact_margin: float) -> str:
           </plugin>
           <joint kind="main" damping="{c.damping:.6g}" armature="{c.armature:.6g}"/>
           <geom type="capsule" size="{r:.6g}" density="{density:.6g}" condim="3"
-                rgba="{_f(*c.rgb, 1)}" contype="2" conaffinity="7"/>
+                rgba="{_f(*c.rgb, 1)}" contype="2" conaffinity="7" solref="{_f(*ct.solref)}"
+                solimp="{_f(*ct.solimp)}" margin="{ct.margin:.6g}" friction="{_f(*ct.friction)}"/>
         </composite>
       </body>"""
 
@@ -152,7 +153,9 @@ def build_mjcf(board: BoardConfig, tool: ToolConfig) -> tuple[str, dict[str, byt
     cx, cy = board_centre(board)
     hx, hy = 0.5 * (a.x_max - a.x_min), 0.5 * (a.y_max - a.y_min)
     tc = board.top_camera
-    cables = "".join(_cable_xml(c, ct.margin) for c in board.cables.values())
+    # The cable composite does not take the <default> geom class: its contact parameters are
+    # written on the composite's geom.
+    cables = "".join(_cable_xml(c, ct) for c in board.cables.values())
     clips = "".join(_clip_xml(c) for c in board.clips.values())
     first = next(iter(board.cables))
     width = max(board.top_camera.width, board.wrist_camera.width)
@@ -181,7 +184,7 @@ def build_mjcf(board: BoardConfig, tool: ToolConfig) -> tuple[str, dict[str, byt
   <worldbody>
     <light name="anti_shadow" directional="true" pos="0.5 0 2" dir="0 0 -1" castshadow="false"
            diffuse="0.3 0.3 0.3"/>
-    <geom name="table" type="box" pos="0.5 0 -0.03" size="0.6 0.8 {0.03 - 1e-4:.6g}"
+    <geom name="table" type="box" pos="0.5 0 {-0.03 - BOARD_THICKNESS:.6g}" size="0.6 0.8 0.03"
           rgba="0.55 0.5 0.45 1" contype="1" conaffinity="0"/>
     <camera name="top" pos="{_f(*tc.position)}" xyaxes="0 -1 0 1 0 0" fovy="{tc.fovy:.6g}"/>
     <body name="board" pos="{_f(cx, cy, 0)}">
