@@ -117,7 +117,7 @@ top_camera:                   # fixed 2D camera over the board (thesis 3.3.2)
   width: 640                  # [px]
   height: 480                 # [px]
   fovy: 40.0                  # [deg] vertical field of view (along panda_link0 x)
-  position: [0.525, 0.0, 0.90]  # [m] in panda_link0, looking straight down
+  position: [0.525, 0.0, 0.80]  # [m] in panda_link0, looking straight down (1.2 mm per pixel)
 
 wrist_camera:                 # RealSense-like camera on the fingers (thesis 3.3.1)
   width: 640

@@ -34,6 +34,8 @@ SENSOR_PERIOD = 0.001  # [s] the F/T sensor's sample period (1 kHz)
 APPROACH_HEIGHT = 0.06  # [m] height above a grasp point from which the fingers descend
 FREE_SPEED = 0.15  # [m/s] TCP speed of the motions between sub-paths
 START_TOLERANCE = 0.003  # [m] TCP within this of a task's start counts as being there
+TRACKING_BANDWIDTH = 60.0  # [rad/s] of the arm's joint tracking (ArmTracking)
+TRACKING_SETTLE = 0.1  # [s] the arm needs after the command's end to reach it (< 1 mrad)
 
 
 @dataclass(frozen=True)
@@ -138,6 +140,34 @@ class TrajectoryFollower:
         return joints[i] + alpha * (joints[i + 1] - joints[i])
 
 
+class ArmTracking:
+    """The arm's tracking of its joint command: a critically damped second-order lag per joint.
+
+    The real Panda under its joint trajectory controller does not jump in velocity at the
+    corners of a piecewise-linear command; following it exactly would shake the fingers'
+    mass (0.35 kg) with accelerations of ~50 m/s² that the wrist sensor would read as force
+    spikes. bandwidth [rad/s] (natural frequency ω): a ramp is followed with a lag of 2/ω s.
+    `update(q_command, dt)` advances the filter by dt [s] and returns the joints (7,) [rad].
+    """
+
+    def __init__(self, q: np.ndarray, bandwidth: float = TRACKING_BANDWIDTH) -> None:
+        if not bandwidth > 0.0:
+            raise ValueError(f"tracking bandwidth must be > 0 rad/s, got {bandwidth!r}")
+        self.bandwidth = float(bandwidth)
+        self.reset(q)
+
+    def reset(self, q: np.ndarray) -> None:
+        self.q = np.asarray(q, dtype=float).reshape(7).copy()
+        self.qd = np.zeros(7)
+
+    def update(self, q_command: np.ndarray, dt: float) -> np.ndarray:
+        w = self.bandwidth
+        qdd = w * w * (np.asarray(q_command, dtype=float) - self.q) - 2.0 * w * self.qd
+        self.qd = self.qd + dt * qdd  # semi-implicit Euler: stable for w·dt < 1
+        self.q = self.q + dt * self.qd
+        return self.q.copy()
+
+
 def load_task(name_or_path: str | Path, tasks_dir: str | Path | None = None) -> Any:
     """The task of config/tasks/<name>.yaml (or of a file path), via `harness_learning.path`."""
     from harness_learning import path as path_module
@@ -194,15 +224,16 @@ class Runner:
                              0.0, np.zeros(0))
         world = self.world
         follower = TrajectoryFollower(joints[0])
+        arm = ArmTracking(world.joint_positions)
         t0 = world.time
         follower.command(t0, times, joints)
-        duration = float(times[-1])
+        duration = float(times[-1]) + TRACKING_SETTLE
         steps_per_sample = max(1, round(SENSOR_PERIOD / world.dt))
         n_steps = math.ceil(duration / world.dt - 1e-9)
         raw: list[float] = []
         message = ""
         for k in range(1, n_steps + 1):
-            world.step(follower.sample(t0 + k * world.dt))
+            world.step(arm.update(follower.sample(t0 + k * world.dt), world.dt))
             if record and k % steps_per_sample == 0:
                 force = float(core.contact_force(world.wrench(), self.params.d_sc))
                 raw.append(force)

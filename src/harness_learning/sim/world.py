@@ -342,7 +342,7 @@ class World:
         uvw = p @ self.camera_info(name)["K"].T
         return uvw[:, :2] / uvw[:, 2:3]
 
-    def clip_region_px(self, clip: str, margin: float = 0.012) -> tuple[int, int, int, int]:
+    def clip_region_px(self, clip: str, margin: float = 0.02) -> tuple[int, int, int, int]:
         """(x, y, w, h) [px] of the clip in the top image, extended by margin [m] along the
         channel on both ends so that the bundle is seen entering and leaving the clip."""
         self._check_clip(clip)
