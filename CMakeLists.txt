@@ -70,6 +70,8 @@ set(PYTHON_NODES
   nodes/ideal_robot_node
   nodes/camera_node
   nodes/report
+  nodes/supervisor
+  nodes/gripper_adapter
 )
 if(PYTHON_NODES)
   catkin_install_python(PROGRAMS ${PYTHON_NODES} DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

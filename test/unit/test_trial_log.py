@@ -4,8 +4,11 @@ import time
 
 import pytest
 
+from harness_learning.learners.base import LearnerResult, TrialResult
+from harness_learning.path import Path, Waypoint
 from harness_learning.ros.trial_log import (
     TrialClock,
+    best_score,
     improvement_percent,
     progress_line,
     trial_line,
@@ -49,3 +52,18 @@ def test_clock_separates_own_time_from_waiting():
     assert clock.laps["execute"] >= 0.03
     assert clock.own == pytest.approx(clock.laps["score"])
     assert clock.own < clock.total
+
+
+def _result(score, ok=True):
+    path = Path((Waypoint((0.4, 0.0, 0.1)), Waypoint((0.5, 0.0, 0.1))))
+    return TrialResult(path=path, success=ok, insertion=ok, forces=[1.0] if ok else [],
+                       score=score)
+
+
+def test_best_is_the_learners_mean_else_the_best_successful_trial():
+    results = [_result(-20.0), _result(-1.0e6, ok=False), _result(-12.0)]
+    assert best_score(None, []) is None
+    assert best_score(None, [results[1]]) is None
+    assert best_score(None, results) == -12.0
+    learned = LearnerResult(results[0].path, -15.0, 2, 1, 3)
+    assert best_score(learned, results) == -15.0

@@ -44,9 +44,13 @@ def initial_score(results: Sequence[TrialResult]) -> float | None:
     return results[0].score if results else None
 
 
-def best_score(best: LearnerResult | None) -> float | None:
-    """The learner's best mean score so far (None before any successful trial)."""
-    return None if best is None else best.mean_score
+def best_score(best: LearnerResult | None, results: Sequence[TrialResult] = ()) -> float | None:
+    """The learner's best mean score; before its first generation ends, the best score of a
+    successful trial so far (None while there is none)."""
+    if best is not None:
+        return best.mean_score
+    ok = [r.score for r in results if r.ok]
+    return max(ok) if ok else None
 
 
 def improvement_percent(initial: float | None, best: float | None) -> float | None:

@@ -1,0 +1,383 @@
+"""supervisor: learns one sub-path with an ask/tell learner (thesis Algorithm 3, DESIGN.md
+"The learning loop").
+
+For each candidate path: ExecutePath → on success release the bundle, move to the task's
+picture position (lift, then the picture position), GetMask, insertion check on the task's
+clip region → the force score or −10⁶ → restore (simulation: the sim's reset service; robot:
+back down to the end, grasp, the task's path reversed) → tell the learner. Every finished
+trial is appended (fsync'ed) to RUN_DIR/trials.jsonl before the next starts, the checkpoint
+is replaced after each tell, the best path is written as YAML, /harness/paths (latched
+MarkerArray) is updated after each trial, and at the end the report figures are written.
+
+Parameters (private; lengths [m], speeds [m/s], times [s]): see :class:`SupervisorParams`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, fields
+
+import actionlib
+import numpy as np
+import rospy
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
+
+from harness_learning import msg as hl_msg
+from harness_learning import path as hl_path
+from harness_learning import scoring, vision
+from harness_learning.learners import from_state, load_learner_config, make_learner
+from harness_learning.learners.base import Learner, TrialResult
+from harness_learning.memory import RunMemory
+from harness_learning.msg import ExecutePathAction, ExecutePathGoal
+from harness_learning.ros.path_markers import paths_marker_array
+from harness_learning.ros.trial_log import (
+    TrialClock,
+    best_score,
+    initial_score,
+    progress_line,
+    trial_line,
+)
+from harness_learning.srv import GetMask
+
+
+def mask_to_array(image) -> np.ndarray:
+    """sensor_msgs/Image mono8 → H×W uint8 array (row padding of `step` dropped)."""
+    if image.encoding not in ("mono8", "8UC1"):
+        raise ValueError(f"mask encoding must be mono8, got {image.encoding!r}")
+    rows = np.frombuffer(image.data, dtype=np.uint8).reshape(image.height, image.step)
+    return rows[:, : image.width].copy()
+
+
+@dataclass(frozen=True)
+class SupervisorParams:
+    """The node's private parameters, validated at start.
+
+    task_file: config/tasks/<task>.yaml; run_dir: the run directory; learner_config:
+    config/learner.yaml; camera_config: config/camera.yaml (clip regions);
+    budget: trial budget (0: the learner config's); seed, population, elite: learner overrides
+    for a fresh run (-1 / 0: the config's); resume: continue the run in run_dir;
+    sim: restore by reset_service (else by the robot restore path and grasp_service);
+    lift [m]: rise above the end before the picture move; move_speed [m/s] of the picture and
+    restore moves; action_timeout [s] (ROS time) of one ExecutePath; connect_timeout [s] for
+    the servers; restore_settle [s] (ROS time) of waiting after a simulation reset;
+    mask_attempts: GetMask calls before giving up (a slow camera or simulation);
+    report: write the figures at the end; linger: keep the node (and its latched
+    markers) up after learning stopped, until shutdown.
+    """
+
+    task_file: str
+    run_dir: str
+    learner_config: str
+    camera_config: str
+    budget: int = 0
+    seed: int = -1
+    population: int = 0
+    elite: int = 0
+    resume: bool = False
+    sim: bool = True
+    execute_action: str = "/learning_server/execute_path"
+    get_mask_service: str = "/camera_node/get_mask"
+    reset_service: str = "/sim_node/reset"
+    grasp_service: str = "/sim_node/grasp"
+    release_service: str = "/sim_node/release"
+    lift: float = 0.05
+    move_speed: float = 0.2
+    action_timeout: float = 300.0
+    connect_timeout: float = 60.0
+    restore_settle: float = 0.2
+    mask_attempts: int = 3
+    report: bool = True
+    linger: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("task_file", "run_dir", "learner_config", "camera_config"):
+            if not getattr(self, name):
+                raise ValueError(f"supervisor parameter ~{name} must be set, got empty")
+        for name, low in (("budget", 0), ("seed", -1), ("population", 0), ("elite", 0),
+                          ("mask_attempts", 1)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ValueError(f"supervisor parameter ~{name} must be an integer >= {low}, "
+                                 f"got {v!r}")
+        for name, low, high in (("lift", 0.0, 0.3), ("move_speed", 1e-3, 0.25),
+                                ("action_timeout", 1.0, 3600.0),
+                                ("connect_timeout", 1.0, 3600.0),
+                                ("restore_settle", 0.0, 10.0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not low <= v <= high:
+                raise ValueError(f"supervisor parameter ~{name} must be in [{low}, {high}], "
+                                 f"got {v!r}")
+
+    @classmethod
+    def from_params(cls) -> SupervisorParams:
+        values = {}
+        for f in fields(cls):
+            key = f"~{f.name}"
+            if rospy.has_param(key):
+                values[f.name] = rospy.get_param(key)
+        return cls(**values)
+
+
+class Supervisor:
+    """Runs the learning loop of one task; see the module docstring."""
+
+    def __init__(self, params: SupervisorParams) -> None:
+        self.params = params
+        self.task = hl_path.load_task(params.task_file)
+        self.initial_path = self.task.initial_path
+        camera = vision.load_camera_config(params.camera_config)
+        self.roi = camera.roi(self.task.clip)
+        self._opening_kernel = camera.opening_kernel
+        self._min_blob_area = camera.min_blob_area
+        self.memory = RunMemory(params.run_dir)
+        self.learner = self._make_learner()
+        self.budget = params.budget or self.learner.config.budget
+        self.score_kind = self.learner.config.score_kind
+        self.records = [r.result for r in self.memory.read_trials()]
+        self._markers = rospy.Publisher("/harness/paths", MarkerArray, queue_size=1, latch=True)
+        self._execute = actionlib.SimpleActionClient(params.execute_action, ExecutePathAction)
+        self._get_mask = rospy.ServiceProxy(params.get_mask_service, GetMask)
+        self._release = rospy.ServiceProxy(params.release_service, Trigger)
+        self._grasp = rospy.ServiceProxy(params.grasp_service, Trigger)
+        self._reset = rospy.ServiceProxy(params.reset_service, Trigger)
+
+    # --- start ---------------------------------------------------------------------------
+
+    def _make_learner(self) -> Learner:
+        p = self.params
+        overrides = {"budget": p.budget or None, "seed": None if p.seed < 0 else p.seed,
+                     "population": p.population or None, "elite": p.elite or None}
+        config = load_learner_config(p.learner_config, **overrides)
+        if p.resume and self.memory.has_progress():
+            saved = self.memory.task()
+            if saved.to_dict() != self.task.to_dict():
+                raise ValueError(f"run directory {p.run_dir} learns {saved.name!r} from "
+                                 f"{self.memory.task_file}, which differs from {p.task_file}")
+            learner = self.memory.resume(lambda: make_learner(self.initial_path, config),
+                                         from_state)
+            rospy.loginfo("resuming %s: %d trials done, generation %d", p.run_dir,
+                          learner.trials, learner.generation)
+            return learner
+        self.memory.start(self.task)
+        rospy.loginfo("new run in %s (learner %s, population %d, seed %d)", p.run_dir,
+                      config.kind, config.population, config.seed)
+        return make_learner(self.initial_path, config)
+
+    def connect(self) -> None:
+        """Wait for the action server and the services (wall-clock connect_timeout)."""
+        timeout = self.params.connect_timeout
+        if not self._execute.wait_for_server(rospy.Duration(timeout)):
+            raise RuntimeError(f"ExecutePath server {self.params.execute_action} not available "
+                               f"after {timeout} s")
+        proxies = [self._get_mask, self._release, self._grasp]
+        proxies.append(self._reset if self.params.sim else self._grasp)
+        for proxy in proxies:
+            try:
+                proxy.wait_for_service(timeout)
+            except rospy.ROSException as error:
+                raise RuntimeError(f"service {proxy.resolved_name} not available after "
+                                   f"{timeout} s") from error
+
+    # --- motions and services ------------------------------------------------------------
+
+    def _move(self, positions: np.ndarray, speed: float, name: str):
+        """ExecutePath through `positions` (M, 3) [m]; returns the result (None: timeout)."""
+        request = hl_path.Path(
+            tuple(hl_path.Waypoint(tuple(p)) for p in np.asarray(positions, dtype=float)),
+            name=name, frame=self.task.frame, orientation=self.task.orientation, speed=speed)
+        return self._execute_path(request)
+
+    def _execute_path(self, path: hl_path.Path):
+        goal = ExecutePathGoal(path=hl_path.to_msg(path, hl_msg))
+        self._execute.send_goal(goal)
+        if not self._execute.wait_for_result(rospy.Duration(self.params.action_timeout)):
+            self._execute.cancel_goal()
+            return None
+        return self._execute.get_result()
+
+    def _trigger(self, proxy: rospy.ServiceProxy) -> tuple[bool, str]:
+        try:
+            response = proxy()
+        except rospy.ServiceException as error:
+            return False, f"{proxy.resolved_name}: {error}"
+        return bool(response.success), f"{proxy.resolved_name}: {response.message}"
+
+    def _mask(self, new_static: bool):
+        """GetMask, tried up to mask_attempts times: (response, "") or (None, why)."""
+        message = ""
+        for attempt in range(1, self.params.mask_attempts + 1):
+            try:
+                response = self._get_mask(new_static=new_static)
+            except rospy.ServiceException as error:
+                response, message = None, f"get_mask failed: {error}"
+            else:
+                if response.success:
+                    return response, ""
+                message = f"get_mask failed: {response.message}"
+            rospy.logwarn("%s (attempt %d of %d)", message, attempt, self.params.mask_attempts)
+        return None, message
+
+    def _picture(self) -> tuple[bool, str]:
+        """Move to the picture position and check the insertion: (inserted, message)."""
+        end = np.asarray(self.initial_path.waypoints[-1].position)
+        lifted = end + np.array([0.0, 0.0, self.params.lift])
+        result = self._move(np.array([lifted, self.task.picture_position]),
+                            self.params.move_speed, f"{self.task.name}_picture")
+        if result is None or not result.success:
+            return False, f"picture move failed: {'timeout' if result is None else result.message}"
+        response, message = self._mask(new_static=False)
+        if response is None:
+            return False, message
+        check = vision.insertion_detected(mask_to_array(response.mask), self.roi,
+                                          self._opening_kernel, self._min_blob_area)
+        what = f"{check.n_components} components {list(check.areas)} px in {self.task.clip}"
+        return check.inserted, ("" if check.inserted else f"not inserted: {what}")
+
+    def restore(self, released_at: np.ndarray | None) -> None:
+        """Bring the arm back to the start with the bundle grasped. `released_at`: where the
+        fingers let the bundle go [m] (None: still grasped). Simulation: the reset service.
+        Robot: down to `released_at`, grasp, then the task's path reversed back to the start
+        (or, still grasped, straight back above the start and down to it)."""
+        if self.params.sim:
+            ok, message = self._trigger(self._reset)
+            if not ok:
+                raise RuntimeError(f"restore failed: {message}")
+            # Let the world settle and fresh /joint_states reach the learning server, which
+            # plans the next path from the latest joint state it received.
+            rospy.sleep(self.params.restore_settle)
+            return
+        start = np.asarray(self.initial_path.waypoints[0].position)
+        lift = np.array([0.0, 0.0, self.params.lift])
+        if released_at is None:
+            route, speed = np.array([start + lift, start]), self.params.move_speed
+        else:
+            result = self._move(np.array([released_at + lift, released_at]),
+                                self.params.move_speed, "approach")
+            if result is None or not result.success:
+                raise RuntimeError(f"restore failed: no approach to {released_at.tolist()} m")
+            ok, message = self._trigger(self._grasp)
+            if not ok:
+                raise RuntimeError(f"restore failed: {message}")
+            if np.allclose(released_at, start):
+                return
+            route, speed = self.initial_path.positions[::-1], self.task.speed
+        result = self._move(route, speed, f"{self.task.name}_restore")
+        if result is None or not result.success:
+            raise RuntimeError(f"restore path failed: "
+                               f"{'timeout' if result is None else result.message}")
+
+    def take_static(self) -> None:
+        """The camera's static frame: the bundle at its start, the arm at the picture position."""
+        self.restore(None)
+        start = np.asarray(self.initial_path.waypoints[0].position)
+        ok, message = self._trigger(self._release)
+        if not ok:
+            raise RuntimeError(f"release for the static frame failed: {message}")
+        lifted = start + np.array([0.0, 0.0, self.params.lift])
+        result = self._move(np.array([lifted, self.task.picture_position]),
+                            self.params.move_speed, "static_picture")
+        if result is None or not result.success:
+            raise RuntimeError("could not reach the picture position for the static frame")
+        response, message = self._mask(new_static=True)
+        if response is None:
+            raise RuntimeError(f"static frame failed: {message}")
+        self.restore(start)
+
+    # --- one trial -----------------------------------------------------------------------
+
+    def trial(self, path: hl_path.Path, clock: TrialClock) -> TrialResult:
+        """Execute `path`, check the insertion, score, restore (Algorithm 3's inner loop)."""
+        clock.lap("ask")
+        result = self._execute_path(path)
+        clock.lap("execute", own=False)
+        success = result is not None and result.success
+        forces = np.asarray(result.forces if success else [], dtype=float)
+        if result is None:
+            message = f"execute: no result within {self.params.action_timeout} s"
+        else:
+            message = "" if success else f"execute failed: {result.message or 'no message'}"
+        inserted, released_at = False, None
+        if success:
+            ok, release_message = self._trigger(self._release)
+            if ok:
+                released_at = np.asarray(self.initial_path.waypoints[-1].position)
+            inserted, message = self._picture() if ok else (False, release_message)
+            clock.lap("picture", own=False)
+        score, penalties = scoring.trial_score(success, inserted, forces, self.score_kind)
+        clock.lap("score")
+        self.restore(released_at)
+        clock.lap("restore", own=False)
+        return TrialResult(path=path, success=success, insertion=inserted, forces=forces,
+                           score=score, penalties=penalties,
+                           duration=0.0 if result is None else float(result.duration),
+                           message=message, timing=dict(clock.laps))
+
+    # --- the loop ------------------------------------------------------------------------
+
+    def _stop_reasons(self) -> dict:
+        reasons = {k: v for k, v in self.learner.stop().items() if k != "budget"}
+        if self.learner.trials >= self.budget:
+            reasons["budget"] = self.budget
+        return reasons
+
+    def publish_markers(self) -> None:
+        explored = [r.path.positions for r in self.records]
+        best = self.learner.result
+        self._markers.publish(paths_marker_array(
+            self.initial_path.positions, explored,
+            None if best is None else best.path.positions, frame=self.task.frame))
+
+    def run(self) -> dict:
+        """Learn until saturation, budget or shutdown; returns the stop reasons."""
+        started = time.monotonic()
+        done_at_start = self.learner.trials
+        self.publish_markers()
+        while not rospy.is_shutdown():
+            reasons = self._stop_reasons()
+            if reasons:
+                break
+            clock = TrialClock()
+            path = self.learner.ask()[0]
+            generation = self.learner.generation
+            result = self.trial(path, clock)
+            if rospy.is_shutdown():
+                break
+            index = self.memory.append_trial(result, generation, self.score_kind)
+            self.records.append(result)
+            self.learner.tell([result])
+            self.memory.save_checkpoint(self.learner.state())
+            best = self.learner.result
+            if best is not None:
+                self.memory.save_best(self.task, best.path, best.mean_score)
+            self.publish_markers()
+            clock.lap("memory")
+            done = self.learner.trials - done_at_start
+            rospy.loginfo(trial_line(index + 1, self.budget, generation, result.score,
+                                     best_score(best, self.records),
+                                     initial_score(self.records)))
+            rospy.loginfo(progress_line(index + 1, self.budget, done,
+                                        time.monotonic() - started, clock))
+        else:
+            return {"shutdown": True}
+        return reasons
+
+    def write_report(self) -> None:
+        from harness_learning import report
+
+        report.write_report(self.params.run_dir)
+
+
+def main() -> None:
+    rospy.init_node("supervisor")
+    params = SupervisorParams.from_params()
+    supervisor = Supervisor(params)
+    supervisor.connect()
+    supervisor.take_static()
+    reasons = supervisor.run()
+    rospy.loginfo("learning stopped: %s; run directory %s", reasons, params.run_dir)
+    if params.report and "shutdown" not in reasons:
+        supervisor.write_report()
+        rospy.loginfo("report written to %s", params.run_dir)
+    if params.linger:
+        rospy.spin()
