@@ -1,0 +1,55 @@
+<?xml version="1.0"?>
+<!-- Learn one sub-path (thesis Algorithm 3): the supervisor with its learner, on the simulated
+     board (sim:=true brings up launch/sim.launch) or on the robot stack already running
+     (sim:=false: start launch/robot.launch first). The run directory gets trials.jsonl,
+     checkpoint.json, best_path.yaml and, at the end, the report figures and table. -->
+<launch>
+  <arg name="task" default="spc1" doc="sub-path to learn: config/tasks/TASK.yaml"/>
+  <arg name="sim" default="true" doc="true: learn in the MuJoCo simulation (includes launch/sim.launch); false: on the robot (launch/robot.launch running)"/>
+  <arg name="rviz" default="false" doc="open rviz with the robot, the board and /harness/paths (red initial, grey explored, green best)"/>
+  <arg name="budget" default="0" doc="[trials] largest number of executed paths; 0: the budget of the learner config"/>
+  <arg name="resume" default="false" doc="true: continue the run in run_dir from its checkpoint and trials; false: start from zero (run_dir must hold no trials)"/>
+  <arg name="seed" default="0" doc="seed of the learner's random source and of the simulated sensor noise"/>
+  <arg name="run_dir" default="$(find harness_learning)/runs/$(arg task)" doc="run directory (created when missing)"/>
+  <arg name="learner_config" default="$(find harness_learning)/config/learner.yaml" doc="learner kind, population, elite, step [m], score function, saturation, budget"/>
+  <arg name="population" default="0" doc="paths per generation for a new run; 0: the learner config's"/>
+  <arg name="elite" default="0" doc="best paths kept and re-executed each generation for a new run; 0: the learner config's"/>
+  <arg name="camera_config" default="$(find harness_learning)/config/camera.yaml" doc="camera parameters and the clip regions [px] of the insertion check"/>
+  <arg name="report" default="true" doc="write the report figures and table into run_dir when learning stops"/>
+  <arg name="linger" default="false" doc="keep the supervisor (and its latched /harness/paths) up after learning stopped; false: the launch ends with it"/>
+  <arg name="grasp_service" default="/gripper_adapter/grasp" doc="std_srvs/Trigger that closes the fingers on the bundle (robot; the simulation uses /sim_node/grasp)"/>
+  <arg name="release_service" default="/gripper_adapter/release" doc="std_srvs/Trigger that opens the fingers (robot; the simulation uses /sim_node/release)"/>
+
+  <include if="$(arg sim)" file="$(find harness_learning)/launch/sim.launch">
+    <arg name="task" value="$(arg task)"/>
+    <arg name="rviz" value="false"/>
+    <arg name="seed" value="$(arg seed)"/>
+  </include>
+
+  <!-- The simulated top camera runs at 2 Hz simulated time, slower than real time on a busy
+       2-core machine: a new_static request waits for two frames. -->
+  <param if="$(arg sim)" name="/camera_node/timeout" value="10.0"/>
+
+  <node pkg="harness_learning" type="supervisor" name="supervisor" output="screen" required="true">
+    <param name="task_file" value="$(find harness_learning)/config/tasks/$(arg task).yaml"/>
+    <param name="run_dir" value="$(arg run_dir)"/>
+    <param name="learner_config" value="$(arg learner_config)"/>
+    <param name="camera_config" value="$(arg camera_config)"/>
+    <param name="budget" value="$(arg budget)"/>
+    <param name="seed" value="$(arg seed)"/>
+    <param name="population" value="$(arg population)"/>
+    <param name="elite" value="$(arg elite)"/>
+    <param name="resume" value="$(arg resume)"/>
+    <param name="sim" value="$(arg sim)"/>
+    <param name="report" value="$(arg report)"/>
+    <param name="linger" value="$(arg linger)"/>
+    <param if="$(arg sim)" name="grasp_service" value="/sim_node/grasp"/>
+    <param if="$(arg sim)" name="release_service" value="/sim_node/release"/>
+    <param unless="$(arg sim)" name="grasp_service" value="$(arg grasp_service)"/>
+    <param unless="$(arg sim)" name="release_service" value="$(arg release_service)"/>
+    <param name="reset_service" value="/sim_node/reset"/>
+  </node>
+
+  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz"
+        args="-d $(find harness_learning)/rviz/learn.rviz"/>
+</launch>
