@@ -38,15 +38,19 @@ include_directories(SYSTEM ${EIGEN3_INCLUDE_DIRS} ${orocos_kdl_INCLUDE_DIRS} ${c
 add_library(harness_core
   src/core/force.cpp
   src/core/kinematics.cpp
-  src/core/kinematics_path.cpp)
-target_link_libraries(harness_core PUBLIC ${orocos_kdl_LIBRARIES} ${catkin_LIBRARIES})
+  src/core/kinematics_path.cpp
+  src/core/collision.cpp
+  src/core/planner.cpp)
+target_include_directories(harness_core SYSTEM PUBLIC ${OMPL_INCLUDE_DIRS})
+target_link_libraries(harness_core PUBLIC ${orocos_kdl_LIBRARIES} ${OMPL_LIBRARIES} ${catkin_LIBRARIES})
 set_target_properties(harness_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 # Python module harness_learning.core, placed next to the generated package in devel.
 add_library(core MODULE
   src/core/bindings/module.cpp
   src/core/bindings/force_bindings.cpp
-  src/core/bindings/kinematics_bindings.cpp)
+  src/core/bindings/kinematics_bindings.cpp
+  src/core/bindings/planner_bindings.cpp)
 target_link_libraries(core PRIVATE pybind11::module harness_core)
 pybind11_extension(core)
 set_target_properties(core PROPERTIES
@@ -83,7 +87,8 @@ if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_core
     test/gtest/main.cpp
     test/gtest/test_force.cpp
-    test/gtest/test_kinematics.cpp)
+    test/gtest/test_kinematics.cpp
+    test/gtest/test_planner.cpp)
   target_link_libraries(test_core harness_core)
   # The URDF the kinematics gtest loads, generated from urdf/ and config/robot.yaml.
   add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/panda.urdf

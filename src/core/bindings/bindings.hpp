@@ -7,5 +7,6 @@ namespace harness_learning::bindings {
 
 void bindForce(pybind11::module_& m);
 void bindKinematics(pybind11::module_& m);
+void bindPlanner(pybind11::module_& m);
 
 }  // namespace harness_learning::bindings

@@ -9,4 +9,5 @@ PYBIND11_MODULE(core, m) {
       "Units: metres, radians, newtons, seconds.";
   harness_learning::bindings::bindForce(m);
   harness_learning::bindings::bindKinematics(m);
+  harness_learning::bindings::bindPlanner(m);
 }
