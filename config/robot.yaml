@@ -39,3 +39,24 @@ server:
   monitor_rate: 200.0          # [Hz] execution monitor loop (timeouts, success, feedback)
   hold_time: 0.05              # [s] time_from_start of the single-point hold command
   tf_timeout: 0.2              # [s] wait for a path frame's transform to the base
+
+planner:                       # collision-free transit moves (MoveTo, harness_learning.transit)
+  margin: 0.005                # [m] clearance kept between the arm's capsules and every scene box, at all times
+  tolerance: 0.002             # [m] extra clearance each checked state needs (sets the check step)
+  time_limit: 1.0              # [s] planning time limit
+  seed: 0                      # OMPL random seed, set before every plan (reproducible transits)
+  velocity_scale: 0.5          # fraction of each joint's velocity limit a transit may use
+  ramp_time: 0.4               # [s] time to reach full transit speed and to stop again
+  max_tcp_speed: 0.25          # [m/s] TCP speed limit during transits
+  joint_step: 0.02             # [rad] largest joint change between trajectory points
+  ik_attempts: 20              # IK seeds tried for a collision-free solution of a TCP pose goal
+  max_lift: 0.15               # [m] largest accepted straight lift before planning (MoveTo lift)
+
+poses:                         # named MoveTo targets (goal.named); joints [rad] or a TCP pose in panda_link0
+  ready:                       # franka_ros "ready"
+    joints: [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+  picture:                     # arm turned to +y, beside the board: out of the top camera's view
+    joints: [1.5708, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+  marker_view:                 # TCP over the board marker, fingers down, wrist camera above it
+    position: [0.285, 0.300, 0.200]   # [m]
+    orientation: [1.0, 0.0, 0.0, 0.0] # x, y, z, w
