@@ -21,7 +21,7 @@ catkin_python_setup()
 
 add_message_files(FILES Waypoint.msg Path.msg)
 add_service_files(FILES GetMask.srv)
-add_action_files(FILES ExecutePath.action)
+add_action_files(FILES ExecutePath.action MoveTo.action)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs actionlib_msgs)
 
 catkin_package(

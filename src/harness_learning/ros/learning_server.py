@@ -297,6 +297,9 @@ def main() -> None:
         raise SystemExit(1) from error
     server = LearningServer(config, kinematics)
     server.start()
+    from harness_learning.ros.transit import TransitServer  # imports this module
+
+    _transit = TransitServer.from_params(server)  # MoveTo at ~move_to
     rospy.loginfo(f"learning_server: serving {rospy.resolve_name('~execute_path')}, "
                   f"commands on {config.command_topic}")
     rospy.spin()
