@@ -72,7 +72,7 @@ clips:
     wall: 0.0040              # [m] wall thickness
     chamfer: 0.0060           # [m] height of the 45° guide above the lips
     lip_thickness: 0.0015     # [m] the two sprung lips closing the channel from above
-    lip_stiffness: 0.010      # [N·m/rad] hinge spring of each lip
+    lip_stiffness: 0.006      # [N·m/rad] hinge spring of each lip
     lip_damping: 2.0e-5       # [N·m·s/rad] hinge damping of each lip
     lip_preload: 0.20         # [rad] spring pre-load holding a closed lip on its stop
     lip_max_angle: 1.45       # [rad] largest opening (downwards into the channel)
@@ -87,7 +87,7 @@ clips:
     wall: 0.0040
     chamfer: 0.0060
     lip_thickness: 0.0015
-    lip_stiffness: 0.010
+    lip_stiffness: 0.006
     lip_damping: 2.0e-5
     lip_preload: 0.20
     lip_max_angle: 1.45

@@ -74,7 +74,7 @@ def _cable_xml(c: CableConfig, ct: ContactConfig) -> str:
       </body>"""
 
 
-def _clip_xml(c: ClipConfig) -> str:
+def _clip_xml(c: ClipConfig, stop_ref: tuple[float, float]) -> str:
     hl, hw = 0.5 * c.length, 0.5 * c.channel_width
     zh = clip_top(c)
     t = c.lip_thickness
@@ -103,7 +103,8 @@ def _clip_xml(c: ClipConfig) -> str:
           <joint name="{c.name}_hinge_{side}" type="hinge" axis="{_f(sign, 0, 0)}"
                  range="0 {c.lip_max_angle:.6g}" stiffness="{c.lip_stiffness:.6g}"
                  springref="{-c.lip_preload:.6g}" damping="{c.lip_damping:.6g}"
-                 armature="2e-7" limited="true"/>
+                 armature="2e-7" limited="true" solreflimit="{_f(*stop_ref)}"
+                 solimplimit="0.95 0.99 0.0005"/>
           <geom name="{c.name}_lip_{side}" type="box" pos="{_f(0, -sign * lip / 2, t / 2)}"
                 size="{_f(hl * 0.95, lip / 2, t / 2)}" density="{lip_density}"
                 rgba="0.2 0.2 0.22 1" contype="4" conaffinity="0"/>
@@ -156,7 +157,9 @@ def build_mjcf(board: BoardConfig, tool: ToolConfig) -> tuple[str, dict[str, byt
     # The cable composite does not take the <default> geom class: its contact parameters are
     # written on the composite's geom.
     cables = "".join(_cable_xml(c, ct) for c in board.cables.values())
-    clips = "".join(_clip_xml(c) for c in board.clips.values())
+    # The closed lips rest on a hard stop (as stiff as the contacts): a bundle pushing up from
+    # inside must not lever them open.
+    clips = "".join(_clip_xml(c, ct.solref) for c in board.clips.values())
     first = next(iter(board.cables))
     width = max(board.top_camera.width, board.wrist_camera.width)
     height = max(board.top_camera.height, board.wrist_camera.height)

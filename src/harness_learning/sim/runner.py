@@ -34,6 +34,7 @@ SENSOR_PERIOD = 0.001  # [s] the F/T sensor's sample period (1 kHz)
 APPROACH_HEIGHT = 0.06  # [m] height above a grasp point from which the fingers descend
 FREE_SPEED = 0.15  # [m/s] TCP speed of the motions between sub-paths
 START_TOLERANCE = 0.003  # [m] TCP within this of a task's start counts as being there
+GRASP_ALIGN_ANGLE = math.radians(15.0)  # [rad] bundles further off the channel are grasped turned
 TRACKING_BANDWIDTH = 60.0  # [rad/s] of the arm's joint tracking (ArmTracking)
 TRACKING_SETTLE = 0.1  # [s] the arm needs after the command's end to reach it (< 1 mrad)
 
@@ -166,6 +167,16 @@ class ArmTracking:
         self.qd = self.qd + dt * qdd  # semi-implicit Euler: stable for w·dt < 1
         self.q = self.q + dt * self.qd
         return self.q.copy()
+
+
+def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a ⊗ b of quaternions (x, y, z, w)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array([aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw,
+                     aw * bw - ax * bx - ay * by - az * bz])
 
 
 def load_task(name_or_path: str | Path, tasks_dir: str | Path | None = None) -> Any:
@@ -326,6 +337,23 @@ class Runner:
         raise ValueError(f"initial_state {state!r} is not '<task>_done' of a task in "
                          f"{TASK_ORDER}")
 
+    def _grasp_orientation(self, task: Any) -> np.ndarray:
+        """(4,) x, y, z, w: the task's orientation turned about the vertical so that the
+        fingers take the bundle along its local direction at the start, when that lies more
+        than GRASP_ALIGN_ANGLE off the clip's channel. The path then turns
+        them back to the task's orientation, which aligns the held stretch with the channel
+        of the task's clip (the grasp is rigid: the stretch turns with the fingers)."""
+        points = np.asarray(self.world.cable_points(task.cable), dtype=float)
+        start = np.asarray(task.start, dtype=float)
+        i = int(np.argmin(np.linalg.norm(points - start, axis=1)))
+        a, b = points[max(i - 1, 0)], points[min(i + 1, len(points) - 1)]
+        delta = math.atan2(b[1] - a[1], b[0] - a[0]) - self.world.board.clips[task.clip].yaw
+        delta = (delta + math.pi / 2) % math.pi - math.pi / 2  # an axis: modulo half a turn
+        if abs(delta) < GRASP_ALIGN_ANGLE:
+            return np.asarray(task.orientation, dtype=float)
+        turn = np.array([0.0, 0.0, math.sin(delta / 2), math.cos(delta / 2)])
+        return quaternion_multiply(turn, np.asarray(task.orientation, dtype=float))
+
     def _approach_and_grasp(self, task: Any) -> None:
         """Releases what is held, lifts, moves above the task's start, descends and grasps."""
         world = self.world
@@ -335,7 +363,9 @@ class Runner:
             world.release()
         lift = self.tcp_position() + np.array([0.0, 0.0, APPROACH_HEIGHT])
         lift[2] = max(lift[2], above[2])
-        self.move_free(np.array([lift, above, start]), task.orientation)
+        grasp_orientation = self._grasp_orientation(task)
+        self.move_free(np.array([lift, above]), task.orientation)
+        self.move_free(np.array([start]), grasp_orientation)
         world.grasp()
         if world.grasped != task.cable:
             raise RuntimeError(f"task {task.name}: the fingers at start {start.tolist()} m "

@@ -229,7 +229,8 @@ class World:
         return T
 
     def cable_in_clip(self, cable: str, clip: str) -> bool:
-        """True if the cable axis passes through the clip's channel below the closed lips."""
+        """True if the cable axis passes through the clip's channel with the whole bundle below
+        the lips (axis at least a radius − 0.5 mm under the hinge line): retained."""
         self._check_cable(cable)
         self._check_clip(clip)
         c = self.board.clips[clip]
@@ -239,15 +240,18 @@ class World:
         local = (fine - T[:3, 3]) @ T[:3, :3]
         inside = ((np.abs(local[:, 0]) <= 0.5 * c.length)
                   & (np.abs(local[:, 1]) <= 0.5 * c.channel_width)
-                  & (local[:, 2] >= c.floor) & (local[:, 2] <= clip_top(c)))
+                  & (local[:, 2] >= c.floor)
+                  & (local[:, 2] <= clip_top(c) - 0.5 * self.board.cables[cable].diameter
+                     + 0.0005))
         return bool(np.any(inside))
 
     def clip_deflection(self, clip: str) -> float:
-        """[m] the larger lip-tip displacement of the clip's two lips from their closed stop."""
+        """[m] the larger lip-tip displacement of the clip's two lips from their closed stop
+        (either way: opened by a bundle pressed in, or levered past the stop from inside)."""
         self._check_clip(clip)
         lip = clip_lip_length(self.board.clips[clip])
         angles = [self.data.qpos[self.model.jnt_qposadr[j]] for j in self._hinges[clip]]
-        return float(max(2.0 * lip * math.sin(0.5 * max(a, 0.0)) for a in angles))
+        return float(max(2.0 * lip * abs(math.sin(0.5 * a)) for a in angles))
 
     def contact_penetration(self) -> float:
         """[m] deepest current contact penetration (0 if none): −min(contact.dist)."""
