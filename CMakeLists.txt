@@ -20,7 +20,7 @@ find_package(pybind11 REQUIRED)
 catkin_python_setup()
 
 add_message_files(FILES Waypoint.msg Path.msg)
-add_service_files(FILES GetMask.srv)
+add_service_files(FILES GetMask.srv SetBoardPose.srv)
 add_action_files(FILES ExecutePath.action MoveTo.action)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs actionlib_msgs)
 
@@ -70,6 +70,7 @@ install(DIRECTORY src/core/include/harness_learning/
 # Python nodes: one line each.
 set(PYTHON_NODES
   nodes/robot_description
+  nodes/sim_node
   nodes/learning_server
   nodes/ideal_robot_node
   nodes/camera_node

@@ -10,8 +10,8 @@ min_blob_area: 40      # [px] components smaller than this in a clip's crop are 
 timeout: 2.0           # [s] wall time a get_mask request waits for a frame newer than itself
 # Pixel rectangles in the top camera image (x right, y down, origin top-left; x, y of the
 # top-left corner, width and height, all in px), named after the clips in config/board.yaml.
-# PLACEHOLDERS for a 640x480 image: the sim-node helper replaces them with the regions the
-# simulation's top camera sees (World.clip_region_px).
+# These are the regions of the simulation's 640x480 top camera (World.clip_region_px with a
+# 25 mm margin along the channel, so a bundle is seen entering and leaving the clip).
 clip_regions:
-  clip1: {x: 200, y: 180, width: 80, height: 60}
-  clip2: {x: 380, y: 240, width: 80, height: 60}
+  clip1: {x: 272, y: 247, width: 61, height: 28}   # World.clip_region_px("clip1", margin=0.025)
+  clip2: {x: 439, y: 247, width: 66, height: 28}   # World.clip_region_px("clip2", margin=0.025)

@@ -363,9 +363,12 @@ class Runner:
             world.release()
         lift = self.tcp_position() + np.array([0.0, 0.0, APPROACH_HEIGHT])
         lift[2] = max(lift[2], above[2])
-        grasp_orientation = self._grasp_orientation(task)
-        self.move_free(np.array([lift, above]), task.orientation)
-        self.move_free(np.array([start]), grasp_orientation)
+        turned = self._grasp_orientation(task)
+        if np.allclose(turned, task.orientation):
+            self.move_free(np.array([lift, above, start]), task.orientation)
+        else:
+            self.move_free(np.array([lift, above]), task.orientation)
+            self.move_free(np.array([start]), turned)
         world.grasp()
         if world.grasped != task.cable:
             raise RuntimeError(f"task {task.name}: the fingers at start {start.tolist()} m "

@@ -1,0 +1,43 @@
+<?xml version="1.0"?>
+<!-- The whole stack on the simulated harness board: sim_node (MuJoCo world behind the robot's
+     topics), robot_state_publisher, the learning server, the camera node and the contact-force
+     node, all on simulation time (/clock from sim_node). -->
+<launch>
+  <arg name="task" default="spc1" doc="sub-path whose start state sim_node resets to (config/tasks/TASK.yaml)"/>
+  <arg name="rviz" default="false" doc="open rviz with the robot, the board and /harness/paths"/>
+  <arg name="seed" default="0" doc="seed of the simulated sensor noise"/>
+  <arg name="noise" default="true" doc="false: noise-free force/torque sensor"/>
+  <arg name="max_real_time_factor" default="0.0" doc="cap of simulated s per wall s; 0 = as fast as the physics allows"/>
+  <arg name="board" default="$(find harness_learning)/config/board.yaml" doc="board, cables and clips"/>
+  <arg name="robot_yaml" default="$(find harness_learning)/config/robot.yaml" doc="robot, tool and server configuration"/>
+
+  <param name="/use_sim_time" value="true"/>
+  <param name="robot_description" command="$(find harness_learning)/nodes/robot_description"/>
+
+  <node pkg="harness_learning" type="sim_node" name="sim_node" output="screen" required="true">
+    <param name="task" value="$(arg task)"/>
+    <param name="seed" value="$(arg seed)"/>
+    <param name="noise" value="$(arg noise)"/>
+    <param name="board" value="$(arg board)"/>
+    <param name="robot" value="$(arg robot_yaml)"/>
+    <param name="tasks_dir" value="$(find harness_learning)/config/tasks"/>
+    <param name="max_real_time_factor" value="$(arg max_real_time_factor)"/>
+  </node>
+
+  <node pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher">
+    <param name="publish_frequency" value="50.0"/>
+  </node>
+
+  <include file="$(find harness_learning)/launch/server.launch">
+    <arg name="robot_yaml" value="$(arg robot_yaml)"/>
+    <arg name="robot_description" value="false"/>
+    <arg name="state_publisher" value="false"/>
+  </include>
+  <include file="$(find harness_learning)/launch/camera.launch"/>
+  <include file="$(find harness_learning)/launch/contact_force.launch">
+    <arg name="robot_yaml" value="$(arg robot_yaml)"/>
+  </include>
+
+  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz"
+        args="-d $(find harness_learning)/rviz/sim.rviz"/>
+</launch>
