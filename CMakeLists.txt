@@ -41,7 +41,7 @@ add_library(harness_core
   src/core/kinematics_path.cpp
   src/core/collision.cpp
   src/core/planner.cpp)
-target_include_directories(harness_core SYSTEM PUBLIC ${OMPL_INCLUDE_DIRS})
+target_include_directories(harness_core SYSTEM PRIVATE ${OMPL_INCLUDE_DIRS})
 target_link_libraries(harness_core PUBLIC ${orocos_kdl_LIBRARIES} ${OMPL_LIBRARIES} ${catkin_LIBRARIES})
 set_target_properties(harness_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
