@@ -77,6 +77,7 @@ set(PYTHON_NODES
   nodes/report
   nodes/supervisor
   nodes/gripper_adapter
+  nodes/alignment_node
 )
 if(PYTHON_NODES)
   catkin_install_python(PROGRAMS ${PYTHON_NODES} DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
