@@ -158,18 +158,18 @@ class TransitGoal:
 def collision_free_ik(kinematics: Any, planner: Any, pose: np.ndarray, seeds: list[np.ndarray],
                       attempts: int, seed: int = 0) -> np.ndarray:
     """Joints for the TCP pose (4, 4) that are valid for the planner: the given seeds first,
-    then random ones; GoalError naming the pose when none is."""
+    then random ones; GoalError naming the pose when it is out of reach (the IK, with its own
+    restarts, finds no solution) or every solution found is invalid (in collision)."""
     rng = np.random.default_rng(seed)
     lo, hi = np.asarray(kinematics.lower), np.asarray(kinematics.upper)
-    reason = "unreachable"
+    reason = ""
     where = ", ".join(f"{v:.3f}" for v in pose[:3, 3])
     for i in range(attempts):
         q0 = seeds[i] if i < len(seeds) else lo + rng.random(lo.size) * (hi - lo)
         try:
             q = np.asarray(kinematics.inverse(pose, q0), dtype=float)
-        except ValueError as error:
-            reason = str(error)
-            continue
+        except ValueError as error:  # the IK's own random restarts found nothing: unreachable
+            raise GoalError(f"goal pose at ({where}) m is out of reach: {error}") from error
         why = planner.why_invalid(q, "goal")
         if not why:
             return q

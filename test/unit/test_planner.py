@@ -170,6 +170,15 @@ def test_resolve_goal_names_bad_fields(urdf, board, config, kin):
         resolve_goal(TransitGoal(pose=inside_clip), config, kin, planner, READY)
 
 
+def test_a_pose_out_of_reach_fails_fast_naming_it(urdf, board, config, kin):
+    planner = make_planner(scene.collision_model(urdf, scene.scene_boxes(board)), config)
+    far = pose_matrix(np.array([1.5, 0.0, 0.5]), np.array([1.0, 0.0, 0.0, 0.0]))
+    t0 = time.perf_counter()
+    with pytest.raises(GoalError, match=r"goal pose at \(1.500, 0.000, 0.500\) m is out of reach"):
+        resolve_goal(TransitGoal(pose=far), config, kin, planner, READY)
+    assert time.perf_counter() - t0 < config.time_limit
+
+
 def test_tcp_pose_goal_reaches_the_pose(urdf, board, config, kin):
     planner = make_planner(scene.collision_model(urdf, scene.scene_boxes(board)), config)
     target = pose_matrix(np.array([0.45, 0.2, 0.08]), np.array([1.0, 0.0, 0.0, 0.0]))
