@@ -62,6 +62,8 @@ class SupervisorParams:
     restore moves; action_timeout [s] (ROS time) of one ExecutePath; connect_timeout [s] for
     the servers; restore_settle [s] (ROS time) of waiting after a simulation reset;
     mask_attempts: GetMask calls before giving up (a slow camera or simulation);
+    retry_on: ExecutePath failure messages that are no fault of the path (sensor, joint-state
+    streams), after which the same path is run again, at most max_retries times;
     report: write the figures at the end; linger: keep the node (and its latched
     markers) up after learning stopped, until shutdown.
     """
@@ -87,6 +89,8 @@ class SupervisorParams:
     connect_timeout: float = 60.0
     restore_settle: float = 0.2
     mask_attempts: int = 3
+    max_retries: int = 2
+    retry_on: tuple[str, ...] = ("sensor timeout", "joint states stale", "no /joint_states")
     report: bool = True
     linger: bool = False
 
@@ -95,7 +99,7 @@ class SupervisorParams:
             if not getattr(self, name):
                 raise ValueError(f"supervisor parameter ~{name} must be set, got empty")
         for name, low in (("budget", 0), ("seed", -1), ("population", 0), ("elite", 0),
-                          ("mask_attempts", 1)):
+                          ("mask_attempts", 1), ("max_retries", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ValueError(f"supervisor parameter ~{name} must be an integer >= {low}, "
@@ -115,7 +119,8 @@ class SupervisorParams:
         for f in fields(cls):
             key = f"~{f.name}"
             if rospy.has_param(key):
-                values[f.name] = rospy.get_param(key)
+                value = rospy.get_param(key)
+                values[f.name] = tuple(value) if isinstance(value, list) else value
         return cls(**values)
 
 
@@ -289,8 +294,19 @@ class Supervisor:
     def trial(self, path: hl_path.Path, clock: TrialClock) -> TrialResult:
         """Execute `path`, check the insertion, score, restore (Algorithm 3's inner loop)."""
         clock.lap("ask")
-        result = self._execute_path(path)
-        clock.lap("execute", own=False)
+        for attempt in range(self.params.max_retries + 1):
+            result = self._execute_path(path)
+            clock.lap("execute", own=False)
+            fault = next((f for f in self.params.retry_on
+                          if result is not None and f in result.message), None)
+            if fault is None or attempt == self.params.max_retries:
+                break
+            # A sensor or state-stream fault is not the path's doing: run it again.
+            rospy.logwarn("trial %d: %r, not the path's fault: restore and run it again "
+                          "(retry %d of %d)", self.learner.trials + 1, result.message,
+                          attempt + 1, self.params.max_retries)
+            self.restore(None)
+            clock.lap("restore", own=False)
         success = result is not None and result.success
         forces = np.asarray(result.forces if success else [], dtype=float)
         if result is None:
