@@ -1,0 +1,113 @@
+#!/usr/bin/env python3
+"""learn.launch end to end in simulation: sim_node, learning server, camera node and the
+supervisor, two generations of the GA on spc1 (learn_integration.test).
+
+Waits (wall clock) until the supervisor has written its report, then checks every line of
+trials.jsonl, the checkpoint (a learner that resumes from it), best_path.yaml, the report
+files and the latched /harness/paths markers.
+"""
+
+import json
+import time
+import unittest
+from pathlib import Path as FsPath
+
+import numpy as np
+import rospy
+import rostest
+from visualization_msgs.msg import Marker, MarkerArray
+
+from harness_learning import scoring
+from harness_learning.learners import from_state
+from harness_learning.path import load_task
+
+WAIT = 380.0  # [s] wall time for the whole run
+FIELDS = {"trial", "generation", "score_kind", "wall_time", "path", "success", "insertion",
+          "forces", "score", "waypoint_samples", "duration", "message", "timing"}
+
+
+class LearnIntegrationTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        rospy.init_node("learn_integration_test")
+        cls.run_dir = FsPath(rospy.get_param("~run_dir"))
+        cls.n_trials = int(rospy.get_param("~trials"))
+        cls.population = int(rospy.get_param("~population"))
+        cls.task = load_task(rospy.get_param("~task_file"))
+        deadline = time.monotonic() + WAIT
+        report = cls.run_dir / "report.md"
+        while not report.exists() and time.monotonic() < deadline and not rospy.is_shutdown():
+            time.sleep(1.0)
+        if not report.exists():
+            raise AssertionError(f"no report in {cls.run_dir} after {WAIT} s")
+        cls.lines = [json.loads(x) for x in (cls.run_dir / "trials.jsonl").read_text()
+                     .splitlines()]
+        cls.checkpoint = json.loads((cls.run_dir / "checkpoint.json").read_text())
+
+    def test_trials_jsonl_has_one_complete_line_per_trial_of_two_generations(self):
+        self.assertEqual(len(self.lines), self.n_trials)
+        for k, line in enumerate(self.lines):
+            self.assertEqual(set(line) - {"penalties"}, FIELDS, f"line {k}")
+            self.assertEqual(line["trial"], k)
+            self.assertEqual(line["generation"], k // self.population)
+            self.assertEqual(line["score_kind"], "peak_mean_variance")
+            if line["success"] and line["insertion"]:
+                self.assertEqual(len(line["forces"]), 1000)
+                self.assertGreater(line["score"], scoring.FAILURE_SCORE)
+                self.assertGreater(line["duration"], 0.0)
+            else:
+                self.assertEqual(line["score"], scoring.FAILURE_SCORE)
+                self.assertNotEqual(line["message"], "")
+            self.assertIn("execute", line["timing"])
+        wall = [x["wall_time"] for x in self.lines]
+        self.assertEqual(wall, sorted(wall))
+
+    def test_first_trial_runs_the_initial_path_and_it_inserts(self):
+        first = self.lines[0]
+        positions = np.array([w["position"] for w in first["path"]["waypoints"]])
+        np.testing.assert_allclose(positions, self.task.initial_path.positions, atol=1e-12)
+        self.assertTrue(first["success"], first["message"])
+        self.assertTrue(first["insertion"], first["message"])
+
+    def test_checkpoint_has_seen_every_trial_and_restores_the_learner(self):
+        self.assertEqual(self.checkpoint["trials"], self.n_trials)
+        learner = from_state(self.checkpoint["learner"])
+        self.assertEqual(learner.trials, self.n_trials)
+        self.assertEqual(learner.generation, self.n_trials // self.population)
+        self.assertEqual(len(learner.ask()), self.population)
+        best = learner.result
+        self.assertIsNotNone(best)
+        scores = [x["score"] for x in self.lines if x["success"] and x["insertion"]]
+        self.assertGreaterEqual(best.mean_score, min(scores))
+
+    def test_best_path_yaml_is_a_task_file_of_the_best_path(self):
+        best = load_task(self.run_dir / "best_path.yaml")
+        learner = from_state(self.checkpoint["learner"])
+        np.testing.assert_allclose(best.initial_path.positions, learner.result.path.positions,
+                                   atol=1e-9)
+
+    def test_report_figures_and_table_are_written(self):
+        for name in ("scores.png", "forces.png", "paths.png", "report.md"):
+            self.assertGreater((self.run_dir / name).stat().st_size, 0, name)
+
+    def test_markers_show_initial_every_explored_path_and_the_best(self):
+        array = rospy.wait_for_message("/harness/paths", MarkerArray, timeout=10.0)
+        by_ns = {}
+        for m in array.markers:
+            self.assertEqual(m.type, Marker.LINE_STRIP)
+            self.assertEqual(m.header.frame_id, "panda_link0")
+            by_ns.setdefault(m.ns, []).append(m)
+        self.assertEqual(len(by_ns["initial"]), 1)
+        self.assertEqual(len(by_ns["explored"]), self.n_trials)
+        self.assertEqual(len(by_ns["best"]), 1)
+        initial = np.array([[p.x, p.y, p.z] for p in by_ns["initial"][0].points])
+        np.testing.assert_allclose(initial, self.task.initial_path.positions, atol=1e-9)
+        last = np.array([[p.x, p.y, p.z] for p in by_ns["explored"][-1].points])
+        last_trial = np.array([w["position"] for w in self.lines[-1]["path"]["waypoints"]])
+        np.testing.assert_allclose(last, last_trial, atol=1e-9)
+        self.assertGreater(by_ns["best"][0].color.g, by_ns["best"][0].color.r)
+        self.assertGreater(by_ns["initial"][0].color.r, by_ns["initial"][0].color.g)
+
+
+if __name__ == "__main__":
+    rostest.rosrun("harness_learning", "learn_integration", LearnIntegrationTest)
