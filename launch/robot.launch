@@ -18,6 +18,10 @@
        doc="robot, tool and safety parameters (workspace box, force limit, timeouts)"/>
   <arg name="camera_yaml" default="$(find harness_learning)/config/camera.yaml"
        doc="camera node parameters; measure the clip regions [px] in the real top image first"/>
+  <arg name="state_publisher" default="true"
+       doc="start robot_state_publisher on this package's URDF (with ft_sensor and tcp frames); false when franka_control's publisher must stay the only one"/>
+  <arg name="robot_description" default="true"
+       doc="set /robot_description from nodes/robot_description (false: keep franka_control's)"/>
   <arg name="grasp_width" default="0.004" doc="[m] expected bundle width between the fingers"/>
   <arg name="grasp_force" default="20.0" doc="[N] grip force on the bundle"/>
 
@@ -28,6 +32,8 @@
   <include file="$(find harness_learning)/launch/server.launch">
     <arg name="command_topic" value="$(arg command_topic)"/>
     <arg name="robot_yaml" value="$(arg robot_yaml)"/>
+    <arg name="state_publisher" value="$(arg state_publisher)"/>
+    <arg name="robot_description" value="$(arg robot_description)"/>
   </include>
   <include file="$(find harness_learning)/launch/camera.launch">
     <arg name="camera_yaml" value="$(arg camera_yaml)"/>
