@@ -26,12 +26,18 @@ __all__ = [
     "detect_marker",
     "marker_in_world",
     "realign_points",
+    "refine_corners",
     "to_marker_frame",
     "to_world_frame",
 ]
 
 
 _APRILTAG_CORNER_OFFSET_PX = 0.5
+_EDGE_HALF_WIDTH_PX = 4.0  # edge profiles reach this far on both sides of the border [px]
+_EDGE_STEP_PX = 0.25  # sampling step along a profile [px]
+_EDGE_SAMPLES = 40  # profiles per side
+_EDGE_CORNER_MARGIN = 0.15  # fraction of a side skipped next to each corner
+_EDGE_MIN_CONTRAST = 20.0  # grey levels between the black border and the white quiet zone
 
 
 class MarkerNotFoundError(ValueError):
@@ -80,7 +86,7 @@ class MarkerDetection:
 
     T_camera_marker: np.ndarray  # 4×4, metres
     reprojection_error: float  # RMS over the four corners [px]
-    corners: np.ndarray  # (4, 2) image corners [px], OpenCV order
+    corners: np.ndarray  # (4, 2) refined, undistorted image corners [px], OpenCV order
 
 
 def _dictionary(config: MarkerConfig) -> Any:
@@ -108,14 +114,15 @@ def detect_marker(
 ) -> MarkerDetection:
     """Detect the configured marker and estimate its pose in the camera's optical frame.
 
-    Raises MarkerNotFoundError when the marker is not seen whole, or when its RMS corner
-    reprojection error exceeds ``config.max_reprojection_error``.
+    Raises MarkerNotFoundError when the marker is not found, when a side of its black border
+    is hidden (too few clean edge profiles), or when its RMS corner reprojection error
+    exceeds ``config.max_reprojection_error``.
     """
     grey = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2GRAY) if image_bgr.ndim == 3 else image_bgr
     params = cv2.aruco.DetectorParameters_create()
-    # AprilTag's quad fit is the most accurate refinement here (±0.06 px on blurred, noisy
-    # synthetic views, against ~0.3 px inward bias for SUBPIX), but OpenCV 4.6 returns its
-    # corners offset by +0.5 px in both axes (pixel edges, not centres): undone below.
+    # AprilTag's quad fit gives the starting corners (OpenCV 4.6 returns them offset by +0.5 px
+    # in both axes, pixel edges instead of centres: undone below); refine_corners then fits
+    # straight lines to the four sides of the black square.
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_APRILTAG
     corners, ids, _ = cv2.aruco.detectMarkers(grey, _dictionary(config), parameters=params)
     found = (
@@ -129,9 +136,11 @@ def detect_marker(
             f"marker {config.marker_id} ({config.dictionary}) not found in the image; "
             f"ids seen: {seen}"
         )
-    image_corners = found[0].reshape(4, 2).astype(np.float64) - _APRILTAG_CORNER_OFFSET_PX
+    rough = found[0].reshape(4, 2).astype(np.float64) - _APRILTAG_CORNER_OFFSET_PX
     k = np.asarray(camera_matrix, dtype=np.float64)
     dist = np.zeros(5) if dist_coeffs is None else np.asarray(dist_coeffs, dtype=np.float64)
+    image_corners = refine_corners(grey, rough, k, dist, config.marker_id)
+    dist = np.zeros(5)  # the refined corners are undistorted pixel coordinates
     object_points = _marker_object_points(config.side)
     rvec, tvec = _best_square_pose(object_points, image_corners, k, dist, config.marker_id)
     projected = cv2.projectPoints(object_points, rvec, tvec, k, dist)[0].reshape(4, 2)
@@ -142,6 +151,105 @@ def detect_marker(
             f"{config.max_reprojection_error:.2f} px (partly hidden or wrong intrinsics?)"
         )
     return MarkerDetection(_pose_matrix(rvec, tvec), error, image_corners)
+
+
+def refine_corners(
+    grey: np.ndarray,
+    corners: np.ndarray,
+    camera_matrix: np.ndarray,
+    dist_coeffs: np.ndarray,
+    marker_id: int = 0,
+    iterations: int = 2,
+) -> np.ndarray:
+    """Corners (4, 2) [px] as intersections of straight lines fitted to the marker's four sides.
+
+    Along each side, edge profiles across the border (black inside, white quiet zone outside)
+    are sampled bilinearly and the mid-grey crossing located to a fraction of a pixel; the
+    points are undistorted, a line is fitted to them (total least squares, outliers beyond
+    0.5 px dropped) and neighbouring lines intersected. The result is in undistorted pixel
+    coordinates (pixel centres at integers). Averaging ~30 edge points per side makes the
+    corners much steadier than a corner-local refinement (see the unit tests' numbers).
+    Raises MarkerNotFoundError when a side has fewer than half its profiles clean (hidden).
+    """
+    g = np.asarray(grey, dtype=np.float32)
+    c = np.asarray(corners, dtype=np.float64).reshape(4, 2).copy()
+    k = np.asarray(camera_matrix, dtype=np.float64)
+    dist = np.asarray(dist_coeffs, dtype=np.float64).ravel()
+    distorted = bool(np.any(dist != 0.0))
+    steps = np.arange(-_EDGE_HALF_WIDTH_PX, _EDGE_HALF_WIDTH_PX + 1e-9, _EDGE_STEP_PX)
+    plateau = round(1.0 / _EDGE_STEP_PX)  # the outermost pixel of each end
+    t = np.linspace(_EDGE_CORNER_MARGIN, 1.0 - _EDGE_CORNER_MARGIN, _EDGE_SAMPLES)
+    for _ in range(iterations):
+        sample_at = _distort(c, k, dist) if distorted else c
+        centre = sample_at.mean(axis=0)
+        lines = []
+        for side in range(4):
+            a, b = sample_at[side], sample_at[(side + 1) % 4]
+            direction = (b - a) / np.linalg.norm(b - a)
+            normal = np.array([-direction[1], direction[0]])
+            if np.dot(normal, 0.5 * (a + b) - centre) < 0.0:
+                normal = -normal  # outwards, from the black border to the quiet zone
+            base = a + t[:, None] * (b - a)
+            grid = base[:, None, :] + steps[None, :, None] * normal
+            profiles = cv2.remap(g, grid[..., 0].astype(np.float32),
+                                 grid[..., 1].astype(np.float32), cv2.INTER_LINEAR)
+            edge = [
+                base[i] + offset * normal
+                for i in range(len(t))
+                if (offset := _crossing(profiles[i], steps, plateau)) is not None
+            ]
+            if len(edge) < len(t) // 2:
+                raise MarkerNotFoundError(
+                    f"marker {marker_id}: side {side} of its border is hidden or blurred "
+                    f"({len(edge)} of {len(t)} edge profiles clean)"
+                )
+            points = np.asarray(edge)
+            if distorted:
+                points = cv2.undistortPoints(points.reshape(-1, 1, 2), k, dist, P=k).reshape(-1, 2)
+            lines.append(_fit_line(points))
+        c = np.array([_intersect(lines[(i - 1) % 4], lines[i]) for i in range(4)])
+    return c
+
+
+def _crossing(profile: np.ndarray, steps: np.ndarray, plateau: int) -> float | None:
+    """Offset [px] along a dark-to-light profile where it crosses mid-grey (None: unclear)."""
+    dark = float(np.mean(profile[:plateau]))
+    light = float(np.mean(profile[-plateau:]))
+    if light - dark < _EDGE_MIN_CONTRAST:
+        return None
+    mid = 0.5 * (dark + light)
+    rising = np.nonzero((profile[:-1] < mid) & (profile[1:] >= mid))[0]
+    if rising.size != 1:
+        return None
+    j = int(rising[0])
+    fraction = (mid - profile[j]) / (profile[j + 1] - profile[j])
+    return float(steps[j] + fraction * (steps[j + 1] - steps[j]))
+
+
+def _fit_line(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(point, unit direction) of the total-least-squares line, refitted without outliers."""
+    for _ in range(2):
+        mean = points.mean(axis=0)
+        direction = np.linalg.svd(points - mean)[2][0]
+        normal = np.array([-direction[1], direction[0]])
+        residual = np.abs((points - mean) @ normal)
+        keep = residual <= 0.5
+        if keep.all() or keep.sum() < 3:
+            break
+        points = points[keep]
+    return mean, direction
+
+
+def _intersect(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    (p1, d1), (p2, d2) = a, b
+    s = np.linalg.solve(np.column_stack([d1, -d2]), p2 - p1)
+    return p1 + s[0] * d1
+
+
+def _distort(points: np.ndarray, k: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """Undistorted pixel coordinates → where they appear in the distorted image."""
+    rays = np.column_stack([points, np.ones(len(points))]) @ np.linalg.inv(k).T
+    return cv2.projectPoints(rays, np.zeros(3), np.zeros(3), k, dist)[0].reshape(-1, 2)
 
 
 def _best_square_pose(
@@ -241,3 +349,4 @@ def _rotation(quat: np.ndarray) -> np.ndarray:
     norm = np.linalg.norm(axis)
     rvec = np.zeros(3) if norm < 1e-12 else axis / norm * angle
     return cv2.Rodrigues(rvec)[0]
+
