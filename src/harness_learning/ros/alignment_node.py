@@ -1,0 +1,271 @@
+"""alignment_node: finds the board's ArUco marker with the wrist camera and realigns the tasks.
+
+Services (std_srvs/Trigger; ``message`` is a JSON object with the numbers):
+* ``~calibrate``: move the arm to the marker-view pose (ExecutePath through the learning
+  server), capture ``capture.detections`` wrist images, T_world_marker = FK(q at the image's
+  stamp) · hand-eye · T_camera_marker averaged over them; store it with the tasks (and their
+  points in the marker frame) in STORE_DIR/alignment.yaml. Reply: T_world_marker, marker
+  position [m], reprojection errors [px], cycle_time [s] (ROS time: move, capture, detect).
+* ``~realign``: the same capture; the board shift since calibration (x, y, z [m], yaw, tilt
+  [deg]) and every task carried along, written as STORE_DIR/tasks/<task>.yaml (task-file
+  format, panda_link0). Reply: shift, T_world_marker, task files, cycle_time [s].
+The ``board`` frame (the marker frame, child of panda_link0) is broadcast with a latched static
+tf2 broadcaster and updated on every calibrate/realign.
+
+Parameters (private): config (config/alignment.yaml), robot (config/robot.yaml), store_dir
+(directory of alignment.yaml and tasks/), tasks (list of task files), execute_action
+(/learning_server/execute_path), image_topic, camera_info_topic, board_frame (board),
+base_frame (panda_link0).
+"""
+
+from __future__ import annotations
+
+import bisect
+import json
+import threading
+from pathlib import Path
+
+import actionlib
+import numpy as np
+import rospy
+import tf2_ros
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_srvs.srv import Trigger, TriggerResponse
+
+from harness_learning import msg as hl_msg
+from harness_learning import path as hl_path
+from harness_learning.alignment import MarkerNotFoundError, average_poses, detect_marker
+from harness_learning.alignment_config import AlignmentConfig, load_alignment_config
+from harness_learning.msg import ExecutePathAction, ExecutePathGoal
+from harness_learning.realignment import AlignmentRecord, shift_parameters
+from harness_learning.robot_description import panda_kinematics
+from harness_learning.ros import convert
+
+PACKAGE_ROOT = Path(__file__).resolve().parents[3]
+JOINT_NAMES = [f"panda_joint{i}" for i in range(1, 8)]
+
+
+class AlignmentError(RuntimeError):
+    """A calibrate/realign cycle could not finish; the message says which step failed."""
+
+
+def image_to_bgr(msg: Image) -> np.ndarray:
+    """sensor_msgs/Image (bgr8, rgb8 or mono8) → H×W×3 BGR (or H×W grey) uint8 array."""
+    channels = {"bgr8": 3, "rgb8": 3, "mono8": 1, "8UC1": 1}.get(msg.encoding)
+    if channels is None:
+        raise AlignmentError(f"wrist image encoding {msg.encoding!r} is not bgr8/rgb8/mono8")
+    rows = np.frombuffer(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)
+    image = rows[:, : msg.width * channels].reshape(msg.height, msg.width, channels)
+    if msg.encoding == "rgb8":
+        image = image[:, :, ::-1]
+    return np.ascontiguousarray(image if channels == 3 else image[:, :, 0])
+
+
+class AlignmentNode:
+    """See the module docstring."""
+
+    def __init__(self, config: AlignmentConfig, robot_yaml: str, store_dir: Path,
+                 task_files: list[str]) -> None:
+        self.config = config
+        self.store_dir = store_dir
+        self.record_file = store_dir / "alignment.yaml"
+        self.tasks = {t.name: t for t in (hl_path.load_task(f) for f in task_files)}
+        self.kinematics = panda_kinematics(robot_yaml)
+        self.hand_eye = config.hand_eye.matrix
+        self.image_topic = rospy.get_param("~image_topic", "/wrist_camera/image_raw")
+        self.info_topic = rospy.get_param("~camera_info_topic", "/wrist_camera/camera_info")
+        self.base_frame = rospy.get_param("~base_frame", "panda_link0")
+        self.board_frame = rospy.get_param("~board_frame", "board")
+        self._busy = threading.Lock()
+        self._lock = threading.Lock()
+        self._joint_stamps: list[float] = []
+        self._joints: list[np.ndarray] = []
+        self._images: list[Image] = []
+        self._info: CameraInfo | None = None
+        self._broadcaster = tf2_ros.StaticTransformBroadcaster()
+        self._execute = actionlib.SimpleActionClient(
+            rospy.get_param("~execute_action", "/learning_server/execute_path"),
+            ExecutePathAction)
+        self.record: AlignmentRecord | None = None
+        if self.record_file.exists():
+            self.record = AlignmentRecord.load(self.record_file)
+            self._broadcast(self.record.current)
+            rospy.loginfo("alignment_node: loaded the calibration in %s", self.record_file)
+        rospy.Subscriber("/joint_states", JointState, self._on_joints, queue_size=50)
+        self._services = [rospy.Service("~calibrate", Trigger, self._wrap(self.calibrate)),
+                          rospy.Service("~realign", Trigger, self._wrap(self.realign))]
+
+    # --- callbacks ---------------------------------------------------------------------------
+    def _on_joints(self, msg: JointState) -> None:
+        try:
+            q = convert.joint_positions(msg, JOINT_NAMES)
+        except ValueError:
+            return
+        with self._lock:
+            self._joint_stamps.append(msg.header.stamp.to_sec())
+            self._joints.append(q)
+            if len(self._joints) > 2000:
+                del self._joint_stamps[:1000], self._joints[:1000]
+
+    def _on_image(self, msg: Image) -> None:
+        with self._lock:
+            self._images.append(msg)
+
+    def _on_info(self, msg: CameraInfo) -> None:
+        with self._lock:
+            self._info = msg
+
+    def _joints_at(self, t: float) -> np.ndarray:
+        with self._lock:
+            i = bisect.bisect_left(self._joint_stamps, t)
+            near = [j for j in (i - 1, i) if 0 <= j < len(self._joints)]
+            if not near:
+                raise AlignmentError("no /joint_states received")
+            j = min(near, key=lambda k: abs(self._joint_stamps[k] - t))
+            skew = abs(self._joint_stamps[j] - t)
+            q = self._joints[j].copy()
+        if skew > self.config.capture.max_joint_skew:
+            raise AlignmentError(f"no joint state within {self.config.capture.max_joint_skew} s "
+                                 f"of the image at t = {t:.3f} s (nearest {skew:.3f} s away)")
+        return q
+
+    # --- the cycle ---------------------------------------------------------------------------
+    def _move_to_view(self) -> None:
+        view = self.config.view
+        with self._lock:
+            if not self._joints:
+                raise AlignmentError("no /joint_states received: cannot plan the view move")
+            q = self._joints[-1].copy()
+        tcp = np.asarray(self.kinematics.forward(q), dtype=float)[:3, 3]
+        lift = tcp + np.array([0.0, 0.0, view.lift if view.lift > 0.0 else 0.01])
+        waypoints = tuple(hl_path.Waypoint(tuple(float(v) for v in p))
+                          for p in (lift, np.asarray(view.position)))
+        request = hl_path.Path(waypoints, name="marker_view", frame=self.base_frame,
+                               orientation=view.orientation, speed=view.speed)
+        if not self._execute.wait_for_server(rospy.Duration(10.0)):
+            raise AlignmentError(f"ExecutePath server {self._execute.action_client.ns} is not "
+                                 "available")
+        self._execute.send_goal(ExecutePathGoal(path=hl_path.to_msg(request, hl_msg)))
+        if not self._execute.wait_for_result(rospy.Duration(60.0)):
+            self._execute.cancel_goal()
+            raise AlignmentError("the move to the marker-view pose timed out (60 s)")
+        result = self._execute.get_result()
+        if result is None or not result.success:
+            why = "no result" if result is None else result.message
+            raise AlignmentError(f"the move to the marker-view pose failed: {why}")
+        rospy.sleep(view.settle)
+
+    def _capture(self) -> tuple[np.ndarray, list[float]]:
+        """Averaged T_world_marker (4×4) and the per-image reprojection errors [px]."""
+        n = self.config.capture.detections
+        with self._lock:
+            self._images = []
+        after = rospy.get_time()
+        subs = [rospy.Subscriber(self.image_topic, Image, self._on_image, queue_size=n),
+                rospy.Subscriber(self.info_topic, CameraInfo, self._on_info, queue_size=1)]
+        deadline = after + self.config.capture.timeout
+        fresh: list[Image] = []
+        try:
+            while not rospy.is_shutdown():
+                with self._lock:
+                    fresh = [m for m in self._images if m.header.stamp.to_sec() >= after]
+                if len(fresh) >= n and self._info is not None:
+                    break
+                if rospy.get_time() > deadline:
+                    raise AlignmentError(f"only {len(fresh)} of {n} wrist images (and camera_info "
+                                         f"{'seen' if self._info else 'missing'}) within "
+                                         f"{self.config.capture.timeout} s on {self.image_topic}")
+                rospy.sleep(0.01)
+        finally:
+            for sub in subs:
+                sub.unregister()
+        if self._info is None or len(fresh) < n:
+            raise AlignmentError("shut down while capturing")
+        k = np.asarray(self._info.K, dtype=float).reshape(3, 3)
+        dist = np.asarray(self._info.D, dtype=float) if self._info.D else None
+        poses, errors = [], []
+        for i, image in enumerate(fresh[:n]):
+            q = self._joints_at(image.header.stamp.to_sec())
+            T_world_camera = (np.asarray(self.kinematics.forward_link(
+                q, self.config.hand_eye.parent_link), dtype=float) @ self.hand_eye)
+            try:
+                detection = detect_marker(image_to_bgr(image), k, dist, self.config.marker)
+            except MarkerNotFoundError as error:
+                raise AlignmentError(f"wrist image {i + 1} of {n}: {error}") from error
+            poses.append(T_world_camera @ detection.T_camera_marker)
+            errors.append(round(detection.reprojection_error, 4))
+        return average_poses(poses), errors
+
+    def _cycle(self) -> tuple[np.ndarray, list[float], float]:
+        start = rospy.get_time()
+        self._move_to_view()
+        pose, errors = self._capture()
+        return pose, errors, rospy.get_time() - start
+
+    def _broadcast(self, T_world_marker: np.ndarray) -> None:
+        self._broadcaster.sendTransform(convert.matrix_to_transform(
+            T_world_marker, self.base_frame, self.board_frame, rospy.Time.now()))
+
+    def calibrate(self) -> dict:
+        pose, errors, cycle = self._cycle()
+        self.record = AlignmentRecord(pose, pose, dict(self.tasks), self.config.planar)
+        self.record.save(self.record_file)
+        self._broadcast(pose)
+        rospy.loginfo("alignment_node: calibrated, marker at %s m (%.1f s)",
+                      np.round(pose[:3, 3], 4).tolist(), cycle)
+        return {"T_world_marker": pose.tolist(), "marker_position": pose[:3, 3].tolist(),
+                "reprojection_error_px": errors, "cycle_time": cycle,
+                "record": str(self.record_file)}
+
+    def realign(self) -> dict:
+        if self.record is None:
+            raise AlignmentError(f"not calibrated: call ~calibrate first (no {self.record_file})")
+        pose, errors, cycle = self._cycle()
+        moved = float(np.linalg.norm(pose[:3, 3] - self.record.calibrated[:3, 3]))
+        if moved > self.config.max_shift:
+            raise AlignmentError(f"the marker moved {moved:.3f} m since calibration, more than "
+                                 f"realign.max_shift = {self.config.max_shift} m")
+        self.record.current = pose
+        files = {}
+        for name, task in self.record.realigned_tasks().items():
+            files[name] = str(self.store_dir / "tasks" / f"{name}.yaml")
+            Path(files[name]).parent.mkdir(parents=True, exist_ok=True)
+            hl_path.save_task(task, files[name])
+        self.record.save(self.record_file)
+        self._broadcast(pose)
+        shift = shift_parameters(self.record.shift)
+        rospy.loginfo("alignment_node: board shifted by x %+.4f m, y %+.4f m, yaw %+.3f deg "
+                      "since calibration (%.1f s)", shift["x"], shift["y"], shift["yaw_deg"],
+                      cycle)
+        return {"shift": shift, "T_world_marker": pose.tolist(), "reprojection_error_px": errors,
+                "cycle_time": cycle, "tasks": files, "record": str(self.record_file)}
+
+    def _wrap(self, fn):
+        def handle(_request) -> TriggerResponse:
+            if not self._busy.acquire(blocking=False):
+                return TriggerResponse(False, json.dumps({"error": "a cycle is running"}))
+            try:
+                return TriggerResponse(True, json.dumps(fn()))
+            except (AlignmentError, ValueError, OSError) as error:
+                rospy.logerr("alignment_node: %s", error)
+                return TriggerResponse(False, json.dumps({"error": str(error)}))
+            finally:
+                self._busy.release()
+        return handle
+
+
+def main() -> None:
+    """Entry point of nodes/alignment_node."""
+    rospy.init_node("alignment_node")
+    config_file = rospy.get_param("~config", str(PACKAGE_ROOT / "config" / "alignment.yaml"))
+    robot = rospy.get_param("~robot", str(PACKAGE_ROOT / "config" / "robot.yaml"))
+    store = Path(rospy.get_param("~store_dir", str(PACKAGE_ROOT / "runs" / "alignment")))
+    tasks = rospy.get_param("~tasks", sorted(str(p) for p in
+                                             (PACKAGE_ROOT / "config" / "tasks").glob("*.yaml")))
+    try:
+        node = AlignmentNode(load_alignment_config(config_file), robot, store, list(tasks))
+    except (ValueError, OSError, KeyError) as error:
+        rospy.logfatal("alignment_node: cannot start: %s", error)
+        raise SystemExit(1) from error
+    rospy.loginfo("alignment_node: %d tasks, store %s", len(node.tasks), store)
+    rospy.spin()
