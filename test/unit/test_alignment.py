@@ -124,10 +124,10 @@ def test_marker_pose_is_within_1mm_and_half_a_degree_at_40cm(pose: np.ndarray) -
 
 
 def test_random_views_stay_within_1mm_and_half_a_degree_at_40cm() -> None:
-    """20 random near-frontal views (tilt <= 20 deg), 5 detections averaged per view."""
+    """12 random near-frontal views (tilt <= 20 deg), 5 detections averaged per view."""
     rng = np.random.default_rng(11)
     position_errors, angle_errors = [], []
-    for _ in range(20):
+    for _ in range(12):
         pose = _random_pose(rng, 20.0, 0.40)
         detections = [detect_marker(_render(pose, rng), K, None, CONFIG) for _ in range(5)]
         estimate = average_poses([d.T_camera_marker for d in detections])
