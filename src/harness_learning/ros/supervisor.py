@@ -170,13 +170,14 @@ class Supervisor:
         return make_learner(self.initial_path, config)
 
     def connect(self) -> None:
-        """Wait for the action server and the services (wall-clock connect_timeout)."""
+        """Wait for the action server and the services (connect_timeout, ROS time)."""
         timeout = self.params.connect_timeout
         if not self._execute.wait_for_server(rospy.Duration(timeout)):
             raise RuntimeError(f"ExecutePath server {self.params.execute_action} not available "
                                f"after {timeout} s")
         proxies = [self._get_mask, self._release, self._grasp]
-        proxies.append(self._reset if self.params.sim else self._grasp)
+        if self.params.sim:
+            proxies.append(self._reset)
         for proxy in proxies:
             try:
                 proxy.wait_for_service(timeout)
