@@ -97,7 +97,7 @@ def test_pulling_past_the_cable_length_gives_a_force_peak_three_times_the_initia
     runner, results, _ = chain
     task = runner.task("spc1")
     points = np.vstack([task_positions(task), [[0.50, -0.15, 0.03]]])  # 0.39 m from its block
-    pulled = runner.run_task("spc1", positions=points)
+    pulled = runner.run_task("spc1", positions=points, force_limit=None)  # no safety stop
     assert pulled.raw_forces.max() >= 3.0 * results["spc1"].raw_forces.max()
 
 

@@ -221,13 +221,15 @@ class Runner:
         return times, joints, np.asarray(path.waypoint_indices, dtype=int)
 
     def execute(self, positions: np.ndarray, orientation: Sequence[float], speed: float,
-                record: bool = True, settle: float = 0.0) -> RunResult:
+                record: bool = True, settle: float = 0.0,
+                force_limit: float | None = -1.0) -> RunResult:
         """Moves the TCP through positions (M, 3) [m] at speed [m/s], recording the force.
 
         Fails (success False) when planning fails or the contact force exceeds the server's
-        force_limit, which stops the arm where it is. settle [s]: extra time holding the
-        last point, not recorded.
+        force_limit, which stops the arm where it is (force_limit [N]: -1 = the server's,
+        None = no safety stop). settle [s]: extra time holding the last point, not recorded.
         """
+        limit = self.params.force_limit if force_limit == -1.0 else force_limit
         try:
             times, joints, indices = self.plan(positions, orientation, speed)
         except ValueError as error:
@@ -248,9 +250,9 @@ class Runner:
             if record and k % steps_per_sample == 0:
                 force = float(core.contact_force(world.wrench(), self.params.d_sc))
                 raw.append(force)
-                if force > self.params.force_limit:
+                if limit is not None and force > limit:
                     message = (f"force limit exceeded: {force:.1f} N > "
-                               f"{self.params.force_limit:.1f} N at t = {k * world.dt:.3f} s")
+                               f"{limit:.1f} N at t = {k * world.dt:.3f} s")
                     break
         if settle > 0.0 and not message:
             world.step(joints[-1], n=max(1, round(settle / world.dt)))
@@ -309,7 +311,7 @@ class Runner:
         self.world.data.time = now
 
     def run_task(self, name: str, positions: np.ndarray | None = None,
-                 settle: float = 0.2) -> RunResult:
+                 settle: float = 0.2, force_limit: float | None = -1.0) -> RunResult:
         """Prepares task `name` and executes its initial path (or positions (M, 3) [m]).
 
         After a successful initial path the world is saved as ``<name>_done`` (still grasped).
@@ -318,7 +320,8 @@ class Runner:
         self.prepare(name)
         own = positions is None
         points = task_positions(task) if own else np.asarray(positions, dtype=float)
-        result = self.execute(points[1:], task.orientation, task.speed, settle=settle)
+        result = self.execute(points[1:], task.orientation, task.speed, settle=settle,
+                              force_limit=force_limit)
         if own and result.success:
             self.world.save_state(f"{name}_done")
             self._states.add(f"{name}_done")
