@@ -1,0 +1,74 @@
+"""sim_node's stepping and reset (harness_learning.ros.sim_node.SimNode) without a ROS master:
+publishers that only record what they are given."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from harness_learning.ros.sim_node import Rates, SimNode
+from harness_learning.sim import World, load_board_config
+from harness_learning.sim.runner import PACKAGE_ROOT, Runner
+
+
+class Recorder:
+    """Stands in for rospy.Publisher: keeps the stamp [s] of each message published; nobody
+    subscribes the wrist camera."""
+
+    def __init__(self, topic: str, kind, queue_size=None) -> None:
+        self.topic, self.published = topic, []
+
+    def get_num_connections(self) -> int:
+        return 0 if "wrist" in self.topic else 1
+
+    def publish(self, msg) -> None:
+        stamp = msg.clock if hasattr(msg, "clock") else getattr(msg, "header", None)
+        stamp = stamp if stamp is None or hasattr(stamp, "to_sec") else stamp.stamp
+        self.published.append(None if stamp is None else stamp.to_sec())
+
+
+@pytest.fixture(scope="module")
+def node():
+    world = World(load_board_config(PACKAGE_ROOT / "config" / "board.yaml"), noise=False)
+    return SimNode(world, Runner(world), "spc1", Rates(wrist_camera=10.0),
+                   make_publisher=Recorder)
+
+
+def test_reset_to_a_named_state_restores_it_but_the_clock_never_goes_back(node):
+    world = node.world
+    world.save_state("named")
+    saved_time, saved_cable = world.time, world.cable_points("spc")
+    q = world.joint_positions
+    q_moved = q + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.3])
+    node.command(world.time, np.array([0.2]), q_moved[None])
+    for _ in range(300):
+        node.step_once()
+    assert not np.allclose(world.joint_positions, q)
+    before = world.time
+    node.reset_world("named")
+    assert world.time >= before > saved_time
+    np.testing.assert_allclose(world.cable_points("spc"), saved_cable, atol=1e-6)
+    np.testing.assert_allclose(world.joint_positions, q)
+    node.step_once()  # the arm holds the restored joints, it does not return to q_moved
+    np.testing.assert_allclose(world.joint_positions, q, atol=1e-9)
+    clock = node.clock_pub.published
+    assert clock and np.all(np.diff(clock) > 0.0)
+
+
+def test_streams_come_at_their_rates_the_top_camera_only_at_rest_the_wrist_only_when_watched(
+        node):
+    world = node.world
+    for pub in (node.clock_pub, node.wrench_pub, node.joint_pub, node.top_pub):
+        pub.published.clear()
+    t0 = world.time
+    q = world.joint_positions
+    node.command(t0, np.array([0.6]), (q + 0.05)[None])  # moving for 0.6 s + settling
+    while world.time < t0 + 1.5:
+        node.step_once()
+    span = world.time - t0
+    assert len(node.wrench_pub.published) == pytest.approx(1000 * span, abs=2)
+    assert len(node.joint_pub.published) == pytest.approx(250 * span, abs=2)
+    assert len(node.clock_pub.published) == pytest.approx(250 * span, abs=2)
+    top = np.array(node.top_pub.published)
+    assert top.size >= 1 and np.all(top >= t0 + 0.6), top  # none while moving
+    assert not node.wrist_pub.published  # 10 Hz, but only while subscribed
