@@ -1,14 +1,19 @@
 """Real-time factor of the simulated harness board and the cost of each part of a step.
 
-Executes spc1's initial path twice in one process, side by side:
+Executes spc1's initial path several times in one process, side by side:
   * "physics + sensor": the pure runner (steps, wrench, contact force), what tests use;
-  * "as sim_node": the same, plus what sim_node does per step at its default rates — the
-    /clock, /ft_sensor/wrench (1 kHz) and /joint_states (250 Hz) messages built and serialised,
-    the top camera rendered and converted at 2 Hz and the wrist camera at 1 Hz — all in one
-    thread on one core, as the node runs. Publishing over a socket is not included (no master).
-Then times each component alone. Real-time factor = simulated s / wall s (higher is faster).
+  * "sim_node ...": sim_node's own stepping code (`SimNode.step_once`) with publishers that
+    serialise every message as rospy would (no socket, no master), one thread on one core:
+    /clock and /ft_sensor/wrench at 1 kHz, /joint_states at 250 Hz, and the cameras as the
+    row says — by default the top camera renders only at rest (none while the arm moves) and
+    the wrist camera only while subscribed (here: not);
+  * the same with the wrist camera subscribed (1 Hz), and with the earlier policy (top camera
+    at 2 Hz also while moving, wrist at 1 Hz).
+Each sim_node row is run --repeat times (the least CPU time is shown) and holds the arm at
+rest afterwards for one top-camera period (the picture the learning loop takes). Real-time
+factor = simulated s / wall s, and simulated s / CPU s of this process (higher is faster).
 
-    python bench/sim_bench.py [--task spc1] [--frames 10]
+    python bench/sim_bench.py [--task spc1] [--frames 10] [--repeat 2]
 """
 
 from __future__ import annotations
@@ -17,75 +22,59 @@ import argparse
 import io
 import os
 import time
+from typing import ClassVar
 
 import numpy as np
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 
 from harness_learning import core
+from harness_learning.ros.sim_node import Rates, SimNode
 from harness_learning.sim import World, load_board_config
-from harness_learning.sim.runner import (
-    PACKAGE_ROOT,
-    SENSOR_PERIOD,
-    Runner,
-    TrajectoryFollower,
-    task_positions,
-)
+from harness_learning.sim.runner import PACKAGE_ROOT, Runner, task_positions
 
 
-def serialise(msg) -> int:
-    buffer = io.BytesIO()
-    msg.serialize(buffer)
-    return buffer.tell()
+class SerialisingPublisher:
+    """Stands in for rospy.Publisher: serialises each message; `subscribed` topics report one
+    connection."""
+
+    subscribed: ClassVar[set[str]] = set()
+
+    def __init__(self, topic: str, kind, queue_size: int = 1) -> None:
+        self.topic = topic
+        self.bytes = 0
+
+    def get_num_connections(self) -> int:
+        return int(self.topic in self.subscribed)
+
+    def publish(self, msg) -> None:
+        buffer = io.BytesIO()
+        msg.serialize(buffer)
+        self.bytes += buffer.tell()
 
 
-def run_as_node(runner: Runner, task, top_rate: float, wrist_rate: float,
-                joint_rate: float) -> tuple[float, float, dict[str, float]]:
-    """Executes the task's initial path with sim_node's per-step work; (sim s, wall s, parts)."""
-    import rospy
-    from rosgraph_msgs.msg import Clock
-
-    from harness_learning.ros import convert
-    from harness_learning.ros.sim_node import JOINT_NAMES, camera_info_msg, image_msg
-
+def run_as_node(runner: Runner, task, rates: Rates, subscribed: set[str]) -> dict[str, float]:
+    """Resets to the task's start, executes its initial path through SimNode.step_once, then
+    rests for one top-camera period: wall and simulated seconds of the motion and of the rest,
+    and the wall seconds per part."""
+    SerialisingPublisher.subscribed = subscribed
+    node = SimNode(runner.world, runner, task.name, rates, make_publisher=SerialisingPublisher)
+    node.reset_world()
     world = runner.world
     times, joints, _ = runner.plan(task_positions(task)[1:], task.orientation, task.speed)
-    follower = TrajectoryFollower(joints[0])
-    follower.command(world.time, times, joints)
-    dt = world.dt
-    every_sample = max(1, round(SENSOR_PERIOD / dt))
-    every_joint = max(1, round(1.0 / joint_rate / dt))
-    every_top = max(1, round(1.0 / top_rate / dt))
-    every_wrist = max(1, round(1.0 / wrist_rate / dt))
-    parts = {"physics": 0.0, "messages": 0.0, "top camera": 0.0, "wrist camera": 0.0}
-    n_steps = int(np.ceil(times[-1] / dt))
-    sim0, wall0 = world.time, time.perf_counter()
-    for k in range(1, n_steps + 1):
-        t0 = time.perf_counter()
-        world.step(follower.sample(world.time + dt))
-        t1 = time.perf_counter()
-        parts["physics"] += t1 - t0
-        if k % every_sample:
-            continue
-        stamp = rospy.Time.from_sec(world.time)
-        serialise(Clock(clock=stamp))
-        wrench = world.wrench()
-        core.contact_force(wrench, runner.params.d_sc)
-        serialise(convert.array_to_wrench(wrench, "ft_sensor", stamp))
-        if k % every_joint == 0:
-            serialise(convert.joint_state_msg(JOINT_NAMES, world.joint_positions, stamp))
-        t2 = time.perf_counter()
-        parts["messages"] += t2 - t1
-        if k % every_top == 0:
-            serialise(image_msg(world.render_top(), "top_camera", stamp))
-            parts["top camera"] += time.perf_counter() - t2
-        if k % every_wrist == 0:
-            t3 = time.perf_counter()
-            info = world.camera_info("wrist")
-            serialise(image_msg(world.render_wrist(), info["frame_id"], stamp))
-            serialise(camera_info_msg(info, stamp))
-            parts["wrist camera"] += time.perf_counter() - t3
-    return world.time - sim0, time.perf_counter() - wall0, parts
+    node.command(world.time, times, joints)
+    sim0, wall0, cpu0 = world.time, time.perf_counter(), time.process_time()
+    while node.moving:
+        node.step_once()
+    sim1, wall1, cpu1 = world.time, time.perf_counter(), time.process_time()
+    rest = round(1.0 / rates.top_camera / world.dt)
+    for _ in range(rest):
+        node.step_once()
+    out = {"sim motion": sim1 - sim0, "wall motion": wall1 - wall0, "cpu motion": cpu1 - cpu0,
+           "sim total": world.time - sim0, "wall total": time.perf_counter() - wall0,
+           "cpu total": time.process_time() - cpu0}
+    out.update(node.timing)
+    return out
 
 
 def mean_time(fn, n: int) -> float:
@@ -100,6 +89,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default="spc1")
     parser.add_argument("--frames", type=int, default=10, help="renders timed per camera")
+    parser.add_argument("--repeat", type=int, default=2, help="runs per sim_node row (best)")
     args = parser.parse_args()
 
     t0 = time.perf_counter()
@@ -112,11 +102,21 @@ def main() -> None:
     t_prepare, sim_prepare = time.perf_counter() - t0, world.time - sim0
     task = runner.task(args.task)
 
-    sim0, t0 = world.time, time.perf_counter()
+    sim0, t0, c0 = world.time, time.perf_counter(), time.process_time()
     result = runner.run_task(args.task, settle=0.0)
-    wall_pure, sim_pure = time.perf_counter() - t0, world.time - sim0
-    runner.prepare(args.task)
-    sim_node, wall_node, parts = run_as_node(runner, task, 2.0, 1.0, 250.0)
+    wall_pure, cpu_pure = time.perf_counter() - t0, time.process_time() - c0
+    sim_pure = world.time - sim0
+    top = "/top_camera/image_raw"
+    wrist = {"/wrist_camera/image_raw", "/wrist_camera/camera_info"}
+    rows = [("sim_node: top at rest only, wrist off", Rates(), {top}),
+            ("sim_node: top at rest only, wrist 1 Hz", Rates(), {top} | wrist),
+            ("sim_node: top 2 Hz moving, wrist 1 Hz", Rates(top_camera_moving=2.0),
+             {top} | wrist)]
+    world.render_top(), world.render_wrist()  # the first frames build the GL contexts
+    runs = []
+    for label, rates, subs in rows:  # best of --repeat: the machine is shared
+        tries = [run_as_node(runner, task, rates, subs) for _ in range(args.repeat)]
+        runs.append((label, min(tries, key=lambda r: r["cpu total"])))
 
     print(f"world built in {t_build:.2f} s; start state of {args.task} prepared in "
           f"{t_prepare:.2f} s wall for {sim_prepare:.2f} s simulated")
@@ -124,15 +124,23 @@ def main() -> None:
           f"peak {result.raw_forces.max():.2f} N, mean {result.raw_forces.mean():.2f} N, "
           f"dt {world.dt * 1e3:.2f} ms, {sim_pure / world.dt:.0f} steps")
     print()
-    print(f"{'real-time factor (sim s / wall s)':<46}{'RTF':>8}{'wall [s]':>10}")
-    print(f"{'  physics + sensor + contact force':<46}{sim_pure / wall_pure:>8.2f}"
-          f"{wall_pure:>10.2f}")
-    print(f"{'  as sim_node (messages, cameras 2 Hz + 1 Hz)':<46}{sim_node / wall_node:>8.2f}"
-          f"{wall_node:>10.2f}")
+    print("real-time factor = simulated s / wall s (wall) or / CPU s of this process (cpu: what")
+    print("one undisturbed core would give); motion = the path, + rest = one picture after it")
+    print(f"{'':<42}{'wall':>8}{'cpu':>8}{'wall':>8}{'cpu':>8}")
+    print(f"{'':<42}{'motion':>8}{'motion':>8}{'+ rest':>8}{'+ rest':>8}")
+    print(f"  {'physics + sensor + contact force':<40}{sim_pure / wall_pure:>8.2f}"
+          f"{sim_pure / cpu_pure:>8.2f}")
+    for label, r in runs:
+        print(f"  {label:<40}{r['sim motion'] / r['wall motion']:>8.2f}"
+              f"{r['sim motion'] / r['cpu motion']:>8.2f}"
+              f"{r['sim total'] / r['wall total']:>8.2f}{r['sim total'] / r['cpu total']:>8.2f}")
     print()
-    print("share of the as-sim_node wall time")
-    for name, seconds in parts.items():
-        print(f"  {name:<20}{seconds:>8.3f} s {100 * seconds / wall_node:>6.1f} %")
+    print("share of each sim_node row's wall time (motion + rest)")
+    parts = [k for k in runs[0][1] if " " not in k or k in ("top camera", "wrist camera")]
+    print(f"  {'':<20}" + "".join(f"{'row ' + str(i + 1):>10}" for i in range(len(runs))))
+    for part in parts:
+        print(f"  {part:<20}" + "".join(f"{100 * r[part] / r['wall total']:>9.1f}%"
+                                        for _, r in runs))
 
     q = world.joint_positions
     n = 2000
@@ -140,15 +148,17 @@ def main() -> None:
     wrench = mean_time(world.wrench, n)
     fk = mean_time(lambda: runner.kinematics.forward_link(q, "ft_sensor"), n)
     force = mean_time(lambda: core.contact_force(np.ones(6), 0.09), n)
-    top = mean_time(world.render_top, args.frames)
-    wrist = mean_time(world.render_wrist, args.frames)
+    top_ms = mean_time(world.render_top, args.frames)
+    wrist_ms = mean_time(world.render_wrist, args.frames)
     print()
     print(f"{'per-call cost':<40}{'[ms]':>10}")
     for name, seconds in (("world.step (physics + FK/mocap)", step), ("world.wrench", wrench),
                           ("PandaKinematics.forward_link (FK alone)", fk),
-                          ("core.contact_force", force), ("render_top", top),
-                          ("render_wrist", wrist)):
+                          ("core.contact_force", force), ("render_top", top_ms),
+                          ("render_wrist", wrist_ms)):
         print(f"  {name:<38}{seconds * 1e3:>10.3f}")
+    print(f"\nmachine load (1, 5, 15 min): {' '.join(f'{x:.2f}' for x in os.getloadavg())} "
+          f"on {os.cpu_count()} cores")
 
 
 if __name__ == "__main__":
