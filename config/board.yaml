@@ -27,7 +27,7 @@ cables:
     twist_stiffness: 2.0e-4   # [N·m²] GJ, torsional stiffness
     damping: 2.0e-4           # [N·m·s/rad] joint damping between neighbouring segments
     armature: 2.0e-6          # [kg·m²] added joint inertia; keeps the stiff short segments stable
-    segments: 16              # rigid capsules the bundle is split into (speed vs. shape)
+    segments: 12              # rigid capsules the bundle is split into (speed vs. shape, docs)
     rgb: [0.75, 0.10, 0.10]   # colour [0..1]
     connector_position: [0.465, 0.240]   # [m] where the bundle leaves its block
     connector_yaw: -1.5708    # [rad] direction it leaves in; the bundle lies straight along it
@@ -41,7 +41,7 @@ cables:
     twist_stiffness: 2.5e-4
     damping: 2.0e-4
     armature: 2.0e-6
-    segments: 16
+    segments: 12
     rgb: [0.10, 0.25, 0.80]
     connector_position: [0.535, 0.240]
     connector_yaw: -1.5708
@@ -55,7 +55,7 @@ cables:
     twist_stiffness: 3.0e-4
     damping: 2.0e-4
     armature: 2.0e-6
-    segments: 16
+    segments: 12
     rgb: [0.95, 0.95, 0.95]
     connector_position: [0.430, 0.250]
     connector_yaw: -1.5708
@@ -66,31 +66,32 @@ clips:
     position: [0.500, 0.020]  # [m] clip centre
     yaw: 1.5708               # [rad] direction of the channel (bundles run along it)
     length: 0.020             # [m] along the channel; this stretch of each bundle is hidden
-    channel_width: 0.0110     # [m] between the inner walls
-    channel_height: 0.0240    # [m] floor top to lip hinges: room for the three bundles stacked
-    floor: 0.0030             # [m] floor thickness
+    channel_width: 0.0120     # [m] between the inner walls (an open lip folds to the wall: 9.6 mm left)
+    channel_height: 0.0265    # [m] floor top to lip hinges: the three bundles stacked (20.5 mm) and
+                              # room under the hinge line for the lips to swing closed over the top one
+    floor: 0.0015             # [m] floor thickness
     wall: 0.0040              # [m] wall thickness
     chamfer: 0.0060           # [m] height of the 45° guide above the lips
-    lip_thickness: 0.0015     # [m] the two sprung lips closing the channel from above
+    lip_thickness: 0.0012     # [m] the two sprung lips closing the channel from above
     lip_stiffness: 0.006      # [N·m/rad] hinge spring of each lip
     lip_damping: 2.0e-5       # [N·m·s/rad] hinge damping of each lip
     lip_preload: 0.20         # [rad] spring pre-load holding a closed lip on its stop
-    lip_max_angle: 1.45       # [rad] largest opening (downwards into the channel)
+    lip_max_angle: 1.55       # [rad] largest opening (downwards into the channel, ~against the wall)
     routing: [spc, tpc, epc]  # bundles routed through the clip, in this order
   clip2:
     position: [0.500, -0.180]
     yaw: 1.5708
     length: 0.020
-    channel_width: 0.0110
-    channel_height: 0.0240
-    floor: 0.0030
+    channel_width: 0.0120
+    channel_height: 0.0265
+    floor: 0.0015
     wall: 0.0040
     chamfer: 0.0060
-    lip_thickness: 0.0015
+    lip_thickness: 0.0012
     lip_stiffness: 0.006
     lip_damping: 2.0e-5
     lip_preload: 0.20
-    lip_max_angle: 1.45
+    lip_max_angle: 1.55
     routing: [spc, tpc, epc]
 
 contact:
@@ -99,7 +100,8 @@ contact:
   solimp: [0.95, 0.99, 0.0005]  # impedance at zero / full penetration, width [m]
   margin: 0.0005              # [m] contacts are detected this far before touching
   friction: [0.6, 0.005, 0.0001]  # sliding, torsional [m], rolling [m] (cables, board, clips)
-  iterations: 30              # constraint solver iterations per step
+  iterations: 30              # constraint solver (CG) iterations per step at most
+  tolerance: 1.0e-5           # [1] solver stops when the relative cost improvement is below this
   weld_solref: [0.004, 1.0]   # [s, 1] stiffness of the finger–cable grasp constraint
 
 fingers:

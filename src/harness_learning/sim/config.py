@@ -131,6 +131,7 @@ class ContactConfig:
     margin: float               # [m] contact detection margin
     friction: tuple[float, float, float]  # sliding, torsional, rolling
     iterations: int
+    tolerance: float            # [1] solver stop on relative improvement
     weld_solref: tuple[float, float]  # [s, 1] of the grasp constraint
 
 
@@ -270,6 +271,7 @@ def board_config_from_dict(raw: dict) -> BoardConfig:
         solref=_vec(ct, "solref", w, 2), solimp=solimp,  # type: ignore[arg-type]
         margin=_num(ct, "margin", w, lo=0.0), friction=_vec(ct, "friction", w, 3),  # type: ignore
         iterations=int(_num(ct, "iterations", w, lo=1)),
+        tolerance=_num(ct, "tolerance", w, lo=0.0, hi=0.01, strict_lo=True),
         weld_solref=_vec(ct, "weld_solref", w, 2),  # type: ignore[arg-type]
     )
     for key in ("solref", "weld_solref"):

@@ -7,21 +7,29 @@ composite), "<clip>", "<clip>_lip_l" / "<clip>_lip_r" with hinges "<clip>_hinge_
 (z along the fingers). Sites "ft_sensor" (sensor origin) and "grip" (d_sc along the fingers).
 Cameras "top" and "wrist". Equality "grasp" (weld, inactive until World.grasp()).
 
-Collision groups (contype / conaffinity bits): board, table and clip bodies 1/0; cables 2/7;
+Collision groups (contype / conaffinity bits): clip and connector bodies 1/0; board 8/0 and
+table 9/0; cable capsules 2/7 (clips, other cables, lips — not the board); cable "feet" 0/8;
 lips 4/0; fingers 0/0 — the fingers act on the cables only through the grasp weld, so the
 wrist sensor measures the finger–cable interaction at d_sc (DESIGN §6).
+
+Feet: `build_model` adds a massless sphere of the bundle's radius at every joint of a cable
+(and at its free end) that touches only the board and the table. A capsule lying on a box
+makes two contacts, a sphere one, so the bundles resting on the board cost about half the
+contact constraints (the solver's work) with the same support and friction.
 """
 
 from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 
 from .config import BoardConfig, CableConfig, ClipConfig, ContactConfig, ToolConfig
 from .textures import board_texture, png_bytes
 
 BOARD_THICKNESS = 0.004  # [m] board plate, its top at z = 0
+FOOT_GROUP = 8  # contype bit of the board and the table; only the cable feet have it as affinity
 PLASTIC_DENSITY = 1200.0  # [kg/m³] printed clip lips
 
 
@@ -167,7 +175,8 @@ def build_mjcf(board: BoardConfig, tool: ToolConfig) -> tuple[str, dict[str, byt
 <mujoco model="harness_board">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{ct.timestep:.6g}" integrator="implicitfast" solver="CG"
-          iterations="{ct.iterations}" cone="elliptic" gravity="0 0 -9.81"/>
+          iterations="{ct.iterations}" tolerance="{ct.tolerance:.6g}" cone="elliptic"
+          gravity="0 0 -9.81"/>
   <extension><plugin plugin="mujoco.elasticity.cable"/></extension>
   <visual>
     <global offwidth="{width}" offheight="{height}"/>
@@ -188,11 +197,11 @@ def build_mjcf(board: BoardConfig, tool: ToolConfig) -> tuple[str, dict[str, byt
     <light name="anti_shadow" directional="true" pos="0.5 0 2" dir="0 0 -1" castshadow="false"
            diffuse="0.3 0.3 0.3"/>
     <geom name="table" type="box" pos="0.5 0 {-0.03 - BOARD_THICKNESS:.6g}" size="0.6 0.8 0.03"
-          rgba="0.55 0.5 0.45 1" contype="1" conaffinity="0"/>
+          rgba="0.55 0.5 0.45 1" contype="{1 | FOOT_GROUP}" conaffinity="0"/>
     <camera name="top" pos="{_f(*tc.position)}" xyaxes="0 -1 0 1 0 0" fovy="{tc.fovy:.6g}"/>
     <body name="board" pos="{_f(cx, cy, 0)}">
       <geom name="board" type="box" pos="0 0 {-BOARD_THICKNESS / 2:.6g}"
-            size="{_f(hx, hy, BOARD_THICKNESS / 2)}" material="board" contype="1"
+            size="{_f(hx, hy, BOARD_THICKNESS / 2)}" material="board" contype="{FOOT_GROUP}"
             conaffinity="0"/>
       <frame pos="{_f(-cx, -cy, 0)}">
         {cables}
@@ -214,6 +223,34 @@ def build_mjcf(board: BoardConfig, tool: ToolConfig) -> tuple[str, dict[str, byt
     # MuJoCo maps texture columns to the box's x and rows to its −y: turn the camera-view image.
     tex = np.ascontiguousarray(np.flipud(board_texture(a)).transpose(1, 0, 2))
     return xml, {"board.png": png_bytes(tex)}
+
+
+def cable_body_names(c: CableConfig) -> list[str]:
+    """Names of the cable composite's bodies, connector end first."""
+    return ([f"{c.name}B_first"] + [f"{c.name}B_{i}" for i in range(1, c.segments - 1)]
+            + [f"{c.name}B_last"])
+
+
+def build_model(board: BoardConfig, tool: ToolConfig) -> tuple[mujoco.MjModel, str]:
+    """The compiled MuJoCo model of the world (MJCF of build_mjcf plus the cable feet) and its
+    MJCF text."""
+    xml, assets = build_mjcf(board, tool)
+    spec = mujoco.MjSpec.from_string(xml, assets=assets)
+    ct = board.contact
+    for c in board.cables.values():
+        r = 0.5 * c.diameter
+        seg = c.length / c.segments
+        names = cable_body_names(c)
+        # The first body is welded to the connector block: it needs no foot.
+        feet = [(n, 0.0) for n in names[1:]] + [(names[-1], seg)]
+        for body_name, x in feet:
+            spec.body(body_name).add_geom(
+                type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0.0, 0.0], pos=[x, 0.0, 0.0],
+                mass=0.0, contype=0, conaffinity=FOOT_GROUP, condim=3,
+                friction=list(ct.friction), solref=list(ct.solref),
+                solimp=[*ct.solimp, 0.5, 2.0],
+                margin=ct.margin, rgba=[*c.rgb, 0.0], group=3)
+    return spec.compile(), xml
 
 
 def rotation_z(yaw: float) -> np.ndarray:

@@ -16,8 +16,10 @@ import mujoco
 import numpy as np
 
 from .config import BoardConfig, load_board_config, load_tool_config
-from .model import build_mjcf, clip_lip_length, clip_top, rotation_z
+from .model import build_model, cable_body_names, clip_lip_length, clip_top, rotation_z
 from .state import WorldState, capture_state, restore_state
+
+NOISE_BLOCK = 1000  # sensor noise samples drawn per generator call
 
 
 def _mat_to_quat(R: np.ndarray) -> np.ndarray:
@@ -38,16 +40,22 @@ class World:
             from harness_learning.robot_description import urdf_xml
             kinematics = core.PandaKinematics(urdf_xml(robot_yaml))
         self.kinematics = kinematics
-        self.xml, self._assets = build_mjcf(board, self.tool)
-        self.model = mujoco.MjModel.from_xml_string(self.xml, self._assets)
+        self.model, self.xml = build_model(board, self.tool)
         self.data = mujoco.MjData(self.model)
         self.noise = noise
         self._rng = np.random.default_rng(seed)
+        s = board.sensor
+        self._bias = np.asarray(s.bias, dtype=float)
+        self._noise_std = np.array([s.force_noise] * 3 + [s.torque_noise] * 3)
+        self._noise = np.zeros((0, 6))
+        self._noise_next = 0
         m = self.model
         self._mocap = m.body("flange").mocapid[0]
         self._grasp_eq = m.equality("grasp").id
         self._fingers = m.body("fingers").id
         self._grip_site = m.site("grip").id
+        f_adr, t_adr = m.sensor("ft_force").adr[0], m.sensor("ft_torque").adr[0]
+        self._ft_adr = np.r_[f_adr:f_adr + 3, t_adr:t_adr + 3]
         self._board_body = m.body("board").id
         self._board_pos0 = m.body_pos[self._board_body].copy()
         self._cables = {name: self._cable_bodies(name) for name in board.cables}
@@ -121,8 +129,7 @@ class World:
 
     # ---- sensing ------------------------------------------------------------------------
     def _raw_wrench(self) -> np.ndarray:
-        return np.concatenate([self.data.sensor("ft_force").data,
-                               self.data.sensor("ft_torque").data])
+        return self.data.sensordata[self._ft_adr].copy()
 
     def _static_weight_reading(self) -> np.ndarray:
         """The reading of the unloaded sensor with the fingers pointing straight down: the
@@ -143,11 +150,14 @@ class World:
         """(6,) [Fx, Fy, Fz, Tx, Ty, Tz] [N, N·m]: what the flange exerts on the fingers at the
         sensor origin, in the sensor frame, tared with the fingers pointing down, plus the
         configured bias and (if noise) Gaussian noise."""
-        w = self._raw_wrench() - self._tare + np.asarray(self.board.sensor.bias)
+        w = self._raw_wrench() - self._tare + self._bias
         if self.noise:
-            s = self.board.sensor
-            w = w + self._rng.normal(0.0, 1.0, 6) * np.array([s.force_noise] * 3
-                                                             + [s.torque_noise] * 3)
+            if self._noise_next >= len(self._noise):
+                # Drawn in blocks: one generator call per NOISE_BLOCK readings (speed).
+                self._noise = self._rng.normal(0.0, 1.0, (NOISE_BLOCK, 6)) * self._noise_std
+                self._noise_next = 0
+            w += self._noise[self._noise_next]
+            self._noise_next += 1
         return w
 
     # ---- grasp --------------------------------------------------------------------------
@@ -199,11 +209,8 @@ class World:
 
     # ---- cables and clips ---------------------------------------------------------------
     def _cable_bodies(self, name: str) -> np.ndarray:
-        m = self.model
-        n = self.board.cables[name].segments
-        names = [f"{name}B_first"] + [f"{name}B_{i}" for i in range(1, n - 1)] + [
-            f"{name}B_last"]
-        return np.array([m.body(b).id for b in names])
+        return np.array([self.model.body(b).id
+                         for b in cable_body_names(self.board.cables[name])])
 
     def _check_cable(self, cable: str) -> None:
         if cable not in self._cables:
