@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from harness_learning import vision
+from harness_learning import core, vision
 from harness_learning.sim import BoardConfigError, World, load_board_config
 from harness_learning.sim.config import board_config_from_dict, default_board_yaml
 
@@ -24,61 +24,113 @@ def raw_board() -> dict:
 
 
 class Driver:
-    """Moves the TCP along straight lines through IK, 10 physics steps per IK point."""
+    """Moves the TCP along straight lines through IK points 10 physics steps apart (joints
+    interpolated linearly in between); the
+    fingers point down, turned by yaw [rad] about the vertical (0: bundle along y)."""
 
     def __init__(self, world: World) -> None:
         self.w = world
         self.q = world.joint_positions
+        self.yaw = 0.0
         self.log: list[tuple[float, float, float, float]] = []
+        self.clip = "clip1"
 
-    def go(self, p, speed: float = 0.05, record: bool = False) -> None:
+    def go(self, p, speed: float = 0.05, record: bool = False, yaw: float | None = None) -> None:
         k = self.w.kinematics
         p0 = k.forward(self.q)[:3, 3]
         p = np.asarray(p, dtype=float)
-        n = max(1, int(np.linalg.norm(p - p0) / speed / 0.01))
+        y0, y1 = self.yaw, self.yaw if yaw is None else yaw
+        n = max(1, int(np.linalg.norm(p - p0) / speed / 0.01), int(abs(y1 - y0) / 0.02))
         for i in range(1, n + 1):
+            a = y0 + (y1 - y0) * i / n
             T = np.eye(4)
-            T[:3, :3] = R_DOWN
+            T[:3, :3] = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0],
+                                  [0.0, 0.0, 1.0]]) @ R_DOWN
             T[:3, 3] = p0 + (p - p0) * i / n
-            self.q = k.inverse(T, self.q)
-            for _ in range(10):
-                self.w.step(self.q)
+            q0, self.q = self.q, k.inverse(T, self.q)
+            for j in range(1, 11):
+                self.w.step(q0 + (self.q - q0) * j / 10)
                 if record:
-                    f = float(np.linalg.norm(self.w.wrench()[:3]))
+                    f = float(core.contact_force(self.w.wrench(), self.w.tool.d_sc))
                     self.log.append((self.w.time, f, self.w.contact_penetration(),
-                                     self.w.clip_deflection("clip1")))
+                                     self.w.clip_deflection(self.clip)))
+        self.yaw = y1
 
-    def grasp_at(self, p) -> None:
-        self.go((p[0], p[1], 0.06), speed=0.3)
+    def grasp_at(self, p, yaw: float = 0.0) -> None:
+        self.go((p[0], p[1], 0.06), speed=0.3, yaw=yaw)
         self.go(p, speed=0.1)
         assert self.w.grasp()
+        self.w.step(self.q, 100)  # the fingers close (the grasp weld pulls the bundle in)
 
 
-def insert_spc_into_clip1(drv: Driver) -> None:
-    """Grasp SPC beyond clip1, lift it towards the connector, shift over the clip, press down."""
-    r = drv.w.board.cables["spc"].diameter / 2
-    drv.grasp_at((0.465, -0.035, r + 0.0005))
-    drv.go((0.465, -0.02, 0.05), record=True)
-    drv.go((0.506, -0.02, 0.05), record=True)
-    drv.go((0.506, -0.03, 0.012), record=True)
+def lying_point(w: World, cable: str, xy) -> tuple[np.ndarray, float]:
+    """The point of the bundle's axis nearest to xy [m] where it lies now, and the yaw [rad]
+    that turns the fingers across it (0 when the bundle runs along y)."""
+    pts = w.cable_points(cable)
+    fine = np.vstack([pts[:-1] + s * (pts[1:] - pts[:-1]) for s in np.linspace(0, 1, 20)])
+    i = int(np.argmin(np.linalg.norm(fine[:, :2] - np.asarray(xy), axis=1)))
+    a, b = pts[i % (len(pts) - 1)], pts[i % (len(pts) - 1) + 1]
+    yaw = float(np.arctan2(b[1] - a[1], b[0] - a[0]) + np.pi / 2)
+    yaw = (yaw + np.pi / 2) % np.pi - np.pi / 2  # an axis: modulo half a turn
+    return fine[i], yaw
+
+
+# The six sub-paths of thesis ch. 6 in their order: cable, clip, where to grasp the bundle
+# (xy [m], nearest axis point), lift-off, above the clip, into the chamfer, pressed in (TCP [m]).
+INSERTIONS = {
+    "spc1": ("spc", "clip1", (0.465, -0.020), [(0.470, -0.010, 0.035), (0.500, 0.020, 0.045),
+                                               (0.500, 0.020, 0.030), (0.500, 0.020, 0.010)]),
+    "spc2": ("spc", "clip2", (0.469, -0.221), [(0.475, -0.205, 0.035), (0.500, -0.180, 0.045),
+                                               (0.500, -0.180, 0.030), (0.500, -0.180, 0.010)]),
+    "tpc1": ("tpc", "clip1", (0.535, -0.020), [(0.530, -0.010, 0.035), (0.500, 0.020, 0.050),
+                                               (0.500, 0.020, 0.035), (0.500, 0.020, 0.014)]),
+    "tpc2": ("tpc", "clip2", (0.531, -0.219), [(0.530, -0.205, 0.035), (0.500, -0.180, 0.050),
+                                               (0.500, -0.180, 0.035), (0.500, -0.180, 0.014)]),
+    "epc1": ("epc", "clip1", (0.430, -0.030), [(0.440, -0.020, 0.040), (0.500, 0.020, 0.055),
+                                               (0.500, 0.020, 0.040), (0.500, 0.020, 0.020)]),
+    "epc2": ("epc", "clip2", (0.445, -0.211), [(0.452, -0.198, 0.040), (0.500, -0.180, 0.055),
+                                               (0.500, -0.180, 0.040), (0.500, -0.180, 0.020)]),
+}
+
+
+def insert(drv: Driver, name: str) -> dict:
+    """Grasp the bundle where it lies, route it into the clip, release, retreat, settle."""
+    w = drv.w
+    cable, clip, xy, path = INSERTIONS[name]
+    p, yaw = lying_point(w, cable, xy)
+    drv.grasp_at(p, yaw=yaw)
+    assert w.grasped == cable
+    drv.log, drv.clip = [], clip
+    drv.go(path[0], record=True, yaw=0.0)
+    for q in path[1:]:
+        drv.go(q, record=True)
+    facts = {"pushed_in": w.cable_in_clip(cable, clip), "log": np.array(drv.log)}
+    w.release()
+    drv.go((path[-1][0], path[-1][1], 0.10), speed=0.1)
+    drv.go(PICTURE, speed=0.3)
+    w.step(drv.q, 300)
+    facts["in_clips"] = {(c, k): w.cable_in_clip(c, k) for c in w.board.cables
+                         for k in w.board.clips}
+    facts["deflection"] = {k: w.clip_deflection(k) for k in w.board.clips}
+    w.save_state(f"{name}_done")
+    return facts
 
 
 @pytest.fixture(scope="module")
-def inserted():
-    """One world through the SPC insertion; yields (world, driver, facts recorded on the way)."""
+def routed():
+    """One world through all six insertions in order, each starting from the state the
+    previous one left; yields (world, driver, facts per insertion + the static top image)."""
     w = World(load_board_config(default_board_yaml()), seed=1, noise=False)
     drv = Driver(w)
     facts = {"initial_points": w.cable_points("spc")}
     drv.go(PICTURE, speed=0.3)
     facts["static"] = w.render_top()
-    insert_spc_into_clip1(drv)
-    facts["in_clip_pushed"] = w.cable_in_clip("spc", "clip1")
-    facts["log"] = np.array(drv.log)
-    w.release()
-    drv.go((0.506, -0.03, 0.10), speed=0.1)
-    drv.go(PICTURE, speed=0.3)
-    w.step(drv.q, 300)
-    facts["released_points"] = w.cable_points("spc")
+    for name in INSERTIONS:
+        facts[name] = insert(drv, name)
+        if name == "spc1":
+            facts["spc1_points"] = w.cable_points("spc")
+            facts["spc1_top"] = w.render_top()
+    facts["final_top"] = w.render_top()
     yield w, drv, facts
     w.close()
 
@@ -134,8 +186,8 @@ def test_fresh_world_has_cables_lying_beside_the_clips() -> None:
     w.close()
 
 
-def test_wrist_camera_sees_the_aruco_marker_from_above(inserted) -> None:
-    w, drv, _ = inserted
+def test_wrist_camera_sees_the_aruco_marker_from_above(routed) -> None:
+    w, drv, _ = routed
     mx, my = w.board.area.marker_position
     drv.go((mx - 0.06, my, 0.25), speed=0.3)
     img = w.render_wrist()
@@ -151,42 +203,60 @@ def test_wrist_camera_sees_the_aruco_marker_from_above(inserted) -> None:
 
 
 # ---- insertion ----------------------------------------------------------------------------------
-def test_pressed_bundle_is_in_the_clip_and_stays_after_release(inserted) -> None:
-    w, _, facts = inserted
-    assert facts["in_clip_pushed"]
-    assert w.cable_in_clip("spc", "clip1")
-    assert not w.cable_in_clip("spc", "clip2")
-    assert not w.cable_in_clip("tpc", "clip1")
+ORDER = list(INSERTIONS)
 
 
-def test_insertion_deflects_the_lip_which_closes_again(inserted) -> None:
-    w, _, facts = inserted
-    assert facts["log"][:, 3].max() > 0.004  # [m] the bundle pushed the lip aside
-    assert w.clip_deflection("clip1") < 0.0005  # closed over the bundle
-    assert w.clip_deflection("clip2") < 0.0005
+@pytest.mark.parametrize("name", ORDER)
+def test_each_bundle_goes_in_over_the_routed_ones_and_stays_after_release(routed, name) -> None:
+    _, _, facts = routed
+    f = facts[name]
+    cable, clip = INSERTIONS[name][:2]
+    assert f["pushed_in"]
+    assert f["in_clips"][(cable, clip)]  # released, fingers away, 0.3 s later
+    # Every bundle routed before (including this one's first clip) is still in its clip,
+    # none is in a clip it has not been routed through yet.
+    done = ORDER[: ORDER.index(name) + 1]
+    for c in ("spc", "tpc", "epc"):
+        for k in ("clip1", "clip2"):
+            routed_here = any(INSERTIONS[n][:2] == (c, k) for n in done)
+            assert f["in_clips"][(c, k)] == routed_here, (c, k)
 
 
-def test_contacts_penetrate_little_during_the_insertion(inserted) -> None:
-    _, _, facts = inserted
-    assert facts["log"][:, 2].max() < 0.0015  # [m]
-    assert facts["log"][:, 1].max() < 40.0  # [N] along the scripted insertion
+@pytest.mark.parametrize("name", ORDER)
+def test_insertion_deflects_the_lip_which_closes_again(routed, name) -> None:
+    _, _, facts = routed
+    f = facts[name]
+    assert f["log"][:, 3].max() > 0.004  # [m] the bundle pushed the lips aside
+    for clip, deflection in f["deflection"].items():
+        assert deflection < 0.0005, clip  # closed over the bundles
 
 
-def test_top_camera_mask_splits_the_inserted_bundle_in_the_clip_region(inserted) -> None:
-    w, _, facts = inserted
-    mask = vision.binarize(facts["static"], w.render_top())
+@pytest.mark.parametrize("name", ORDER)
+def test_contacts_penetrate_little_and_forces_stay_sensible(routed, name) -> None:
+    _, _, facts = routed
+    log = facts[name]["log"]
+    assert log[:, 2].max() < 0.0015  # [m]
+    assert 0.5 < log[:, 1].max() < 40.0  # [N] contact force along the scripted insertion
+
+
+def test_top_camera_mask_splits_the_inserted_bundle_in_the_clip_region(routed) -> None:
+    w, _, facts = routed
+    mask = vision.binarize(facts["static"], facts["spc1_top"])
     assert vision.insertion_detected(mask, w.clip_region_px("clip1")).inserted
     assert not vision.insertion_detected(mask, w.clip_region_px("clip2")).inserted
+    # After all six, the clips hide a stretch of the three bundles in both clips.
+    mask = vision.binarize(facts["static"], facts["final_top"])
+    for clip in ("clip1", "clip2"):
+        assert vision.insertion_detected(mask, w.clip_region_px(clip)).inserted
 
 
-def test_reset_restores_cable_positions_within_a_millimetre(inserted) -> None:
-    w, _, facts = inserted
-    w.save_state("spc1_done")
+def test_reset_restores_cable_positions_within_a_millimetre(routed) -> None:
+    w, _, facts = routed
     w.reset()
     assert np.max(np.linalg.norm(w.cable_points("spc") - facts["initial_points"], axis=1)) < 1e-3
     assert not w.cable_in_clip("spc", "clip1")
     w.restore_state("spc1_done")
-    assert np.max(np.linalg.norm(w.cable_points("spc") - facts["released_points"], axis=1)) < 1e-3
+    assert np.max(np.linalg.norm(w.cable_points("spc") - facts["spc1_points"], axis=1)) < 1e-3
     assert w.cable_in_clip("spc", "clip1")
     with pytest.raises(KeyError, match="nope"):
         w.restore_state("nope")
