@@ -8,7 +8,7 @@ import pytest
 
 from harness_learning.ros.sim_node import Rates, SimNode
 from harness_learning.sim import World, load_board_config
-from harness_learning.sim.runner import PACKAGE_ROOT, Runner
+from harness_learning.sim.runner import PACKAGE_ROOT, TRACKING_SETTLE, Runner
 
 
 class Recorder:
@@ -71,4 +71,5 @@ def test_streams_come_at_their_rates_the_top_camera_only_at_rest_the_wrist_only_
     assert len(node.clock_pub.published) == pytest.approx(250 * span, abs=2)
     top = np.array(node.top_pub.published)
     assert top.size >= 1 and np.all(top >= t0 + 0.6), top  # none while moving
+    assert top[0] <= t0 + 0.6 + TRACKING_SETTLE + 0.002, top  # the first at once at rest
     assert not node.wrist_pub.published  # 10 Hz, but only while subscribed

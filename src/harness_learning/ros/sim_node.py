@@ -4,13 +4,15 @@ Follows trajectory_msgs/JointTrajectory on the controller command topic in simul
 arm tracks the command through `ArmTracking`, as the runner's arm does) and publishes
 /joint_states, /ft_sensor/wrench (1 kHz, frame ft_sensor), /top_camera/image_raw (bgr8),
 /wrist_camera/image_raw + camera_info (only while subscribed), /sim/board_markers (cables for
-rviz and tests, only while subscribed) and /clock (250 Hz, after the samples it covers).
+rviz and tests, only while subscribed) and /clock (250 Hz). Wrench and joint-state messages
+are written in batches just before each /clock message (every 4 ms of simulated time).
 Simulation time runs as fast as the physics allows (or at most max_real_time_factor × wall
 time) and never goes backwards, not even across ~reset (a restored state keeps the clock).
 
 The top camera renders at top_camera_rate only while the arm is idle (no trajectory running:
-the learning loop takes its pictures at rest) and at top_camera_moving_rate while it moves
-(default 0: none), and only while someone subscribes. Rendering stops the stepping thread, so
+the learning loop takes its pictures at rest; the first frame as soon as the arm has come to
+rest) and at top_camera_moving_rate while it moves (default 0: none), and only while someone
+subscribes. Rendering stops the stepping thread, so
 it costs wall time, never simulated time.
 
 Services: ~reset, ~grasp, ~release, ~save_state (std_srvs/Trigger), ~set_board_pose
@@ -27,6 +29,8 @@ max_real_time_factor (0 = unlimited). Rates are in simulated time.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import queue
 import threading
 import time
@@ -38,6 +42,7 @@ import numpy as np
 import rospy
 from geometry_msgs.msg import Point, WrenchStamped
 from rosgraph_msgs.msg import Clock
+from rospy.msg import serialize_message
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_srvs.srv import Trigger, TriggerResponse
 from trajectory_msgs.msg import JointTrajectory
@@ -118,6 +123,42 @@ def _every(rate: float, dt: float) -> int:
     return max(1, round(1.0 / rate / dt)) if rate > 0.0 else 0
 
 
+class Batch:
+    """Messages of one topic collected and written to each subscriber in one socket write.
+
+    TCPROS frames are length-prefixed, so the concatenated frames are the byte stream rospy
+    would send one by one; only the wakeups of the subscribers are fewer. `add(msg)`
+    serialises at once (the message may be reused); `flush()` writes. A publisher without
+    rospy's `impl` (a test double) gets each message through publish() instead.
+    """
+
+    def __init__(self, publisher) -> None:
+        self.publisher = publisher
+        self.impl = getattr(publisher, "impl", None)
+        self.buffer = io.BytesIO()
+
+    def add(self, msg) -> None:
+        impl = self.impl
+        if impl is None:
+            self.publisher.publish(msg)
+        elif impl.connections:
+            impl.seq += 1
+            serialize_message(self.buffer, impl.seq, msg)
+
+    def flush(self) -> None:
+        data = self.buffer.getvalue()
+        if not data:
+            return
+        self.buffer.seek(0)
+        self.buffer.truncate(0)
+        for connection in list(self.impl.connections):
+            try:
+                connection.write_data(data)
+            except Exception:  # as rospy's publish(): a failed connection is dropped
+                with contextlib.suppress(Exception):
+                    connection.close()  # calls back into the topic's remove_connection
+
+
 class SimNode:
     """Steps the world, follows commands, publishes sensors, serves the world's services.
 
@@ -134,8 +175,10 @@ class SimNode:
         self.every_sample = max(1, round(SENSOR_PERIOD / dt))
         self.every_joint = _every(rates.joint_state, dt)
         self.every_clock = _every(rates.clock, dt)
-        self.every_top = _every(rates.top_camera, dt)
-        self.every_top_moving = _every(rates.top_camera_moving, dt)
+        self.top_period = 1.0 / rates.top_camera  # [s] at rest
+        self.top_period_moving = 1.0 / rates.top_camera_moving if rates.top_camera_moving else 0.0
+        self._was_moving = False
+        self._next_top = world.time  # [s] world time of the next top frame
         self.every_wrist = _every(rates.wrist_camera, dt)
         self.every_marker = _every(rates.markers, dt)
         self.timing = {"physics": 0.0, "messages": 0.0, "top camera": 0.0,
@@ -150,13 +193,14 @@ class SimNode:
             with warnings.catch_warnings():  # queue_size None (synchronous) is meant here
                 warnings.simplefilter("ignore", SyntaxWarning)
                 return make_publisher(topic, kind, queue_size=size)
-        # The 1 kHz streams are written synchronously: rospy's queued publishing hands every
-        # message to a writer thread per subscriber and yields the GIL to it (time.sleep(0)),
-        # which cost more wall time than the physics; a subscriber's socket buffer absorbs
-        # the bursts. Images stay queued (latest only).
+        # The 1 kHz streams are written synchronously and in batches, flushed before each
+        # /clock: rospy's queued publishing hands every message to a writer thread per
+        # subscriber and yields the GIL to it, and every write wakes a subscriber, which cost
+        # more wall time than the physics. Images stay queued (latest only).
         self.clock_pub = pub("/clock", Clock, None)
         self.joint_pub = pub("/joint_states", JointState, None)
         self.wrench_pub = pub("/ft_sensor/wrench", WrenchStamped, None)
+        self._batches = (Batch(self.wrench_pub), Batch(self.joint_pub))
         self.top_pub = pub("/top_camera/image_raw", Image, 1)
         self.wrist_pub = pub("/wrist_camera/image_raw", Image, 1)
         self.wrist_info_pub = pub("/wrist_camera/camera_info", CameraInfo, 1)
@@ -274,6 +318,18 @@ class SimNode:
             array.markers.append(m)
         return array
 
+    def _top_due(self) -> bool:
+        """A top frame is due: at once when the arm comes to rest (or starts moving), then
+        every top_period (top_period_moving while it moves; 0 = none)."""
+        now, moving = self.world.time, self.moving
+        if moving != self._was_moving:
+            self._was_moving, self._next_top = moving, now
+        period = self.top_period_moving if moving else self.top_period
+        if period <= 0.0 or now < self._next_top - 1e-9:
+            return False
+        self._next_top = now + period
+        return True
+
     def step_once(self) -> None:
         """One physics step and whatever is due after it."""
         world, timing = self.world, self.timing
@@ -290,20 +346,20 @@ class SimNode:
         w.header.stamp = stamp
         f, tq = w.wrench.force, w.wrench.torque
         f.x, f.y, f.z, tq.x, tq.y, tq.z = world.wrench().tolist()
-        self.wrench_pub.publish(w)
+        wrenches, joints = self._batches
+        wrenches.add(w)
         if k % self.every_joint == 0:
             self._joints.header.stamp = stamp
             self._joints.position = world.joint_positions.tolist()
-            self.joint_pub.publish(self._joints)
+            joints.add(self._joints)
         if k % self.every_clock == 0:  # after the samples it covers: none arrives "late"
+            wrenches.flush()
+            joints.flush()
             self._clock.clock = stamp
             self.clock_pub.publish(self._clock)
         t2 = self.timer()
         timing["messages"] += t2 - t1
-        due_idle = k % self.every_top == 0
-        due_moving = bool(self.every_top_moving) and k % self.every_top_moving == 0
-        if ((due_idle or due_moving) and self.top_pub.get_num_connections() > 0
-                and (due_moving if self.moving else due_idle)):
+        if self._top_due() and self.top_pub.get_num_connections() > 0:
             self.top_pub.publish(image_msg(world.render_top(), "top_camera", stamp))
             t3 = self.timer()
             timing["top camera"] += t3 - t2
