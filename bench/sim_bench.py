@@ -4,7 +4,7 @@ Executes spc1's initial path several times in one process, side by side:
   * "physics + sensor": the pure runner (steps, wrench, contact force), what tests use;
   * "sim_node ...": sim_node's own stepping code (`SimNode.step_once`) with publishers that
     serialise every message as rospy would (no socket, no master), one thread on one core:
-    /clock and /ft_sensor/wrench at 1 kHz, /joint_states at 250 Hz, and the cameras as the
+    /ft_sensor/wrench at 1 kHz, /joint_states and /clock at 250 Hz, and the cameras as the
     row says — by default the top camera renders only at rest (none while the arm moves) and
     the wrist camera only while subscribed (here: not);
   * the same with the wrist camera subscribed (1 Hz), and with the earlier policy (top camera
@@ -22,6 +22,7 @@ import argparse
 import io
 import os
 import time
+from types import SimpleNamespace
 from typing import ClassVar
 
 import numpy as np
@@ -34,15 +35,27 @@ from harness_learning.sim import World, load_board_config
 from harness_learning.sim.runner import PACKAGE_ROOT, Runner, task_positions
 
 
+class Sink:
+    """A subscriber connection that takes the bytes (rospy's transport has write_data)."""
+
+    def __init__(self) -> None:
+        self.bytes = 0
+
+    def write_data(self, data: bytes) -> None:
+        self.bytes += len(data)
+
+
 class SerialisingPublisher:
     """Stands in for rospy.Publisher: serialises each message; `subscribed` topics report one
-    connection."""
+    connection. `impl` mimics rospy's publisher implementation (sequence number, connections)
+    for sim_node's batched streams."""
 
     subscribed: ClassVar[set[str]] = set()
 
-    def __init__(self, topic: str, kind, queue_size: int = 1) -> None:
+    def __init__(self, topic: str, kind, queue_size: int | None = 1) -> None:
         self.topic = topic
         self.bytes = 0
+        self.impl = SimpleNamespace(seq=0, connections=[Sink()])
 
     def get_num_connections(self) -> int:
         return int(self.topic in self.subscribed)
