@@ -33,6 +33,12 @@
     <arg name="robot_description" value="false"/>
     <arg name="state_publisher" value="false"/>
   </include>
+  <!-- In simulation /clock, /ft_sensor/wrench and /joint_states come from one loop: a stream
+       cannot stop while the clock runs. A gap the server sees in simulated time is its own
+       threads being scheduled late while the simulation runs faster than the wall clock, so
+       the stream timeouts are widened here (robot.yaml's values are for the robot). -->
+  <param name="/learning_server/server/sensor_timeout" value="1.0"/>
+  <param name="/learning_server/server/joint_state_timeout" value="1.0"/>
   <include file="$(find harness_learning)/launch/camera.launch"/>
   <include file="$(find harness_learning)/launch/contact_force.launch">
     <arg name="robot_yaml" value="$(arg robot_yaml)"/>
