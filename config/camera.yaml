@@ -13,5 +13,5 @@ timeout: 2.0           # [s] wall time a get_mask request waits for a frame newe
 # These are the regions of the simulation's 640x480 top camera (World.clip_region_px with a
 # 25 mm margin along the channel, so a bundle is seen entering and leaving the clip).
 clip_regions:
-  clip1: {x: 272, y: 247, width: 61, height: 28}   # World.clip_region_px("clip1", margin=0.025)
-  clip2: {x: 439, y: 247, width: 66, height: 28}   # World.clip_region_px("clip2", margin=0.025)
+  clip1: {x: 272, y: 247, width: 61, height: 29}   # World.clip_region_px("clip1", margin=0.025)
+  clip2: {x: 439, y: 247, width: 67, height: 29}   # World.clip_region_px("clip2", margin=0.025)
