@@ -73,3 +73,57 @@ def test_streams_come_at_their_rates_the_top_camera_only_at_rest_the_wrist_only_
     assert top.size >= 1 and np.all(top >= t0 + 0.6), top  # none while moving
     assert top[0] <= t0 + 0.6 + TRACKING_SETTLE + 0.002, top  # the first at once at rest
     assert not node.wrist_pub.published  # 10 Hz, but only while subscribed
+
+
+class Connection:
+    """A TCPROS connection double: collects the written bytes, or fails."""
+
+    def __init__(self, fail: bool = False) -> None:
+        self.data, self.fail, self.closed = b"", fail, False
+
+    def write_data(self, data: bytes) -> None:
+        if self.fail:
+            raise OSError("broken pipe")
+        self.data += data
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def test_a_batch_writes_the_length_prefixed_frames_rospy_would_and_drops_a_broken_connection():
+    import struct
+    from types import SimpleNamespace
+
+    import rospy
+    from geometry_msgs.msg import WrenchStamped
+
+    from harness_learning.ros.batch import Batch
+
+    good, broken = Connection(), Connection(fail=True)
+    batch = Batch(SimpleNamespace(impl=SimpleNamespace(seq=0, connections=[good, broken])))
+    msg = WrenchStamped()
+    for i in range(3):  # one message object reused, as sim_node does
+        msg.header.stamp = rospy.Time.from_sec(1.0 + 0.001 * i)
+        msg.wrench.force.z = float(i)
+        batch.add(msg)
+    assert good.data == b""  # nothing written before the flush
+    batch.flush()
+    frames, data = [], good.data
+    while data:
+        (n,) = struct.unpack("<I", data[:4])
+        frames.append(WrenchStamped().deserialize(data[4:4 + n]))
+        data = data[4 + n:]
+    assert [f.wrench.force.z for f in frames] == [0.0, 1.0, 2.0]
+    assert [f.header.seq for f in frames] == [1, 2, 3]
+    assert [f.header.stamp.to_sec() for f in frames] == pytest.approx([1.0, 1.001, 1.002])
+    assert broken.closed and not good.closed
+    batch.flush()  # empty: writes nothing
+    assert len(good.data) == sum(4 + len(_serialised(f)) for f in frames)
+
+
+def _serialised(msg) -> bytes:
+    import io
+
+    buffer = io.BytesIO()
+    msg.serialize(buffer)
+    return buffer.getvalue()

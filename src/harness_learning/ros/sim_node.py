@@ -29,8 +29,6 @@ max_real_time_factor (0 = unlimited). Rates are in simulated time.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import queue
 import threading
 import time
@@ -42,13 +40,13 @@ import numpy as np
 import rospy
 from geometry_msgs.msg import Point, WrenchStamped
 from rosgraph_msgs.msg import Clock
-from rospy.msg import serialize_message
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_srvs.srv import Trigger, TriggerResponse
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
 from harness_learning.ros import convert
+from harness_learning.ros.batch import Batch
 from harness_learning.sim import World, load_board_config
 from harness_learning.sim.runner import (
     PACKAGE_ROOT,
@@ -104,59 +102,21 @@ class Rates:
 
     def __post_init__(self) -> None:
         for key, value in vars(self).items():
-            if not value >= 0.0 or (key != "top_camera_moving" and value == 0.0):
-                raise ValueError(f"sim_node rate {key} = {value!r} Hz: must be > 0")
+            least = "≥ 0" if key == "top_camera_moving" else "> 0"
+            if not (value >= 0.0 if key == "top_camera_moving" else value > 0.0):
+                raise ValueError(f"sim_node rate {key} = {value!r} Hz: must be {least}")
 
     @staticmethod
     def from_parameters() -> Rates:
-        p = rospy.get_param
-        return Rates(joint_state=float(p("~joint_state_rate", 250.0)),
-                     clock=float(p("~clock_rate", 250.0)),
-                     top_camera=float(p("~top_camera_rate", 2.0)),
-                     top_camera_moving=float(p("~top_camera_moving_rate", 0.0)),
-                     wrist_camera=float(p("~wrist_camera_rate", 1.0)),
-                     markers=float(p("~marker_rate", 2.0)))
+        """From the private parameters ~<field>_rate (~marker_rate for markers)."""
+        d = Rates()
+        return Rates(**{f: float(rospy.get_param(f"~{f.rstrip('s')}_rate", v))
+                        for f, v in vars(d).items()})
 
 
 def _every(rate: float, dt: float) -> int:
     """Steps of dt [s] between two events at rate [Hz]; 0 = never."""
     return max(1, round(1.0 / rate / dt)) if rate > 0.0 else 0
-
-
-class Batch:
-    """Messages of one topic collected and written to each subscriber in one socket write.
-
-    TCPROS frames are length-prefixed, so the concatenated frames are the byte stream rospy
-    would send one by one; only the wakeups of the subscribers are fewer. `add(msg)`
-    serialises at once (the message may be reused); `flush()` writes. A publisher without
-    rospy's `impl` (a test double) gets each message through publish() instead.
-    """
-
-    def __init__(self, publisher) -> None:
-        self.publisher = publisher
-        self.impl = getattr(publisher, "impl", None)
-        self.buffer = io.BytesIO()
-
-    def add(self, msg) -> None:
-        impl = self.impl
-        if impl is None:
-            self.publisher.publish(msg)
-        elif impl.connections:
-            impl.seq += 1
-            serialize_message(self.buffer, impl.seq, msg)
-
-    def flush(self) -> None:
-        data = self.buffer.getvalue()
-        if not data:
-            return
-        self.buffer.seek(0)
-        self.buffer.truncate(0)
-        for connection in list(self.impl.connections):
-            try:
-                connection.write_data(data)
-            except Exception:  # as rospy's publish(): a failed connection is dropped
-                with contextlib.suppress(Exception):
-                    connection.close()  # calls back into the topic's remove_connection
 
 
 class SimNode:
@@ -181,8 +141,8 @@ class SimNode:
         self._next_top = world.time  # [s] world time of the next top frame
         self.every_wrist = _every(rates.wrist_camera, dt)
         self.every_marker = _every(rates.markers, dt)
-        self.timing = {"physics": 0.0, "messages": 0.0, "top camera": 0.0,
-                       "wrist camera": 0.0, "markers": 0.0}
+        self.timing = dict.fromkeys(("physics", "messages", "top camera", "wrist camera",
+                                     "markers"), 0.0)
         self.k = 0  # steps so far
         self.timer = time.perf_counter  # what `timing` [s] is measured with
         self._requests: queue.Queue = queue.Queue()
