@@ -39,7 +39,7 @@ class LearningServerCancel(unittest.TestCase):
             result = h.client.get_result()
             self.assertFalse(result.success)
             self.assertEqual(list(result.forces), [], "samples must be discarded")
-            holds = [m for m in h.commands_since(t_cancel) if len(m.points) == 1]
+            holds = h.holds_since(t_cancel)
             self.assertEqual(len(holds), 1, f"trial {trial}: one hold command after the cancel")
             latencies.append(holds[0].header.stamp.to_sec() - t_cancel)
             # The arm stays at the hold point once hold_time has passed.

@@ -48,7 +48,7 @@ class LearningServerFaults(unittest.TestCase):
         result = h.client.get_result()
         self.assertFalse(result.success)
         self.assertEqual(list(result.forces), [])
-        holds = [m for m in h.commands_since(t_fault) if len(m.points) == 1]
+        holds = h.holds_since(t_fault)
         self.assertEqual(len(holds), 1, "one hold command before the result")
         self.assertLessEqual(holds[0].header.stamp.to_sec(), t_done)
         return result, holds[0], t_fault, t_done
@@ -112,7 +112,7 @@ class LearningServerFaults(unittest.TestCase):
         self.assertGreater(float(match.group(4)), h.config.joint_tolerance)
         self.assertGreaterEqual(t_done - t_sent, duration + settle)
         self.assertLess(t_done - t_sent, duration + settle + MARGIN)
-        holds = [m for m in h.commands_since(t_sent) if len(m.points) == 1]
+        holds = h.holds_since(t_sent)
         self.assertEqual(len(holds), 1)
 
 

@@ -48,8 +48,12 @@ class LearningServerGoals(unittest.TestCase):
         rospy.loginfo(f"{len(wrenches)} wrenches; mean |forces - recomputed| = {mean_gap:.4f} N")
         self.assertLess(mean_gap, 0.05 * float(np.mean(expected)))
         # ... and the profile: spring force at the path's end (noise averages out in a bin).
-        end_force = self.stiffness * np.linalg.norm(PATH_A[-1] - self.anchor)
-        self.assertAlmostEqual(float(np.mean(forces[-5:])), end_force, delta=0.15)
+        # Where recording ends depends on scheduling too: against the profile's last 5 %.
+        last = joints[-max(2, len(joints) // 20):]
+        end_profile = [self.stiffness * np.linalg.norm(h.tcp_position(q) - self.anchor)
+                       for q in last]
+        self.assertGreaterEqual(float(np.mean(forces[-5:])), min(end_profile) - 0.15)
+        self.assertLessEqual(float(np.mean(forces[-5:])), max(end_profile) + 0.15)
         # Where recording begins depends on scheduling (a loaded machine delays the first
         # samples), so the start is checked against the profile over the first quarter.
         first_quarter = joints[: max(2, len(joints) // 4)]

@@ -7,6 +7,7 @@ that a test can check what the server commanded and recompute the forces it retu
 from __future__ import annotations
 
 import threading
+import time
 
 import actionlib
 import numpy as np
@@ -89,6 +90,21 @@ class ServerHarness:
     def commands_since(self, t: float) -> list[JointTrajectory]:
         with self._lock:
             return [msg for stamp, msg in self.commands if stamp >= t]
+
+    def holds_since(self, t: float, timeout: float = 1.0) -> list[JointTrajectory]:
+        """Single-point (hold) commands received since t [s].
+
+        Waits up to timeout [s] wall for the first one: the command and the action result
+        travel on different connections, so the result may be read first on a loaded machine.
+        Then waits a little longer so that a duplicate hold would be counted too.
+        """
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if any(len(m.points) == 1 for m in self.commands_since(t)):
+                time.sleep(0.1)
+                break
+            time.sleep(0.01)
+        return [m for m in self.commands_since(t) if len(m.points) == 1]
 
     def wrenches_between(self, t0: float, t1: float) -> np.ndarray:
         """(N, 6) wrenches received in [t0, t1] [s]."""
