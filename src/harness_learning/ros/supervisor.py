@@ -349,6 +349,7 @@ class Supervisor:
         """Learn until saturation, budget or shutdown; returns the stop reasons."""
         started = time.monotonic()
         done_at_start = self.learner.trials
+        saved_best = None  # (path, mean score) last written to best_path.yaml
         self.publish_markers()
         while not rospy.is_shutdown():
             reasons = self._stop_reasons()
@@ -365,8 +366,9 @@ class Supervisor:
             self.learner.tell([result])
             self.memory.save_checkpoint(self.learner.state())
             best = self.learner.result
-            if best is not None:
+            if best is not None and (best.path, best.mean_score) != saved_best:
                 self.memory.save_best(self.task, best.path, best.mean_score)
+                saved_best = (best.path, best.mean_score)
             self.publish_markers()
             clock.lap("memory")
             done = self.learner.trials - done_at_start
