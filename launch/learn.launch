@@ -19,11 +19,18 @@
   <arg name="linger" default="false" doc="keep the supervisor (and its latched /harness/paths) up after learning stopped; false: the launch ends with it"/>
   <arg name="grasp_service" default="/gripper_adapter/grasp" doc="std_srvs/Trigger that closes the fingers on the bundle (robot; the simulation uses /sim_node/grasp)"/>
   <arg name="release_service" default="/gripper_adapter/release" doc="std_srvs/Trigger that opens the fingers (robot; the simulation uses /sim_node/release)"/>
+  <arg name="use_move_to" default="true" doc="true: transit moves through /learning_server/move_to (collision-free): the picture pose (config/robot.yaml poses: picture) and, on the robot, the approach above each path's start; false: straight ExecutePath moves (lift, then the task's picture_position)"/>
+  <arg name="realign" default="false" doc="true: before learning starts or resumes, call /alignment_node/realign (launches launch/alignment.launch; /alignment_node/calibrate must have been done before, its record in alignment_store_dir) and carry every executed path along with the board shift"/>
+  <arg name="alignment_store_dir" default="$(find harness_learning)/runs/alignment" doc="the alignment node's store directory (alignment.yaml: the calibration record), used with realign:=true"/>
 
   <include if="$(arg sim)" file="$(find harness_learning)/launch/sim.launch">
     <arg name="task" value="$(arg task)"/>
     <arg name="rviz" value="false"/>
     <arg name="seed" value="$(arg seed)"/>
+  </include>
+
+  <include if="$(arg realign)" file="$(find harness_learning)/launch/alignment.launch">
+    <arg name="store_dir" value="$(arg alignment_store_dir)"/>
   </include>
 
   <!-- The simulated top camera runs at 2 Hz simulated time, slower than real time on a busy
@@ -43,6 +50,9 @@
     <param name="sim" value="$(arg sim)"/>
     <param name="report" value="$(arg report)"/>
     <param name="linger" value="$(arg linger)"/>
+    <param name="use_move_to" value="$(arg use_move_to)"/>
+    <param name="realign" value="$(arg realign)"/>
+    <param name="alignment_record" value="$(arg alignment_store_dir)/alignment.yaml"/>
     <param if="$(arg sim)" name="grasp_service" value="/sim_node/grasp"/>
     <param if="$(arg sim)" name="release_service" value="/sim_node/release"/>
     <param unless="$(arg sim)" name="grasp_service" value="$(arg grasp_service)"/>

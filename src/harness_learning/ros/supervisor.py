@@ -1,10 +1,15 @@
 """supervisor: learns one sub-path with an ask/tell learner (thesis Algorithm 3, DESIGN.md
 "The learning loop").
 
-For each candidate path: ExecutePath → on success release the bundle, move to the task's
-picture position (lift, then the picture position), GetMask, insertion check on the task's
+For each candidate path: ExecutePath → on success release the bundle, move to the picture pose
+(use_move_to: MoveTo the named pose "picture" with a lift, collision-free; else ExecutePath:
+lift, then the task's picture position), GetMask, insertion check on the task's
 clip region → the force score or −10⁶ → restore (simulation: the sim's reset service; robot:
-back down to the end, grasp, the task's path reversed) → tell the learner. Every finished
+back down to the end, grasp, the task's path reversed; use_move_to: the approach to a point
+is a MoveTo to a pose `lift` above it, then ExecutePath down) → tell the learner. With
+realign, the board shift since calibration is fetched from /alignment_node/realign before
+learning starts or resumes, and every path sent to ExecutePath is carried along with the board
+(realign_path) while the learner keeps working in the calibration frame. Every finished
 trial is appended (fsync'ed) to RUN_DIR/trials.jsonl before the next starts, the checkpoint
 is replaced after each tell, the best path is written as YAML, /harness/paths (latched
 MarkerArray) is updated after each trial, and at the end the report figures are written.
@@ -15,11 +20,13 @@ Parameters (private; lengths [m], speeds [m/s], times [s]): see :class:`Supervis
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
 
 import actionlib
 import numpy as np
 import rospy
+from geometry_msgs.msg import PoseStamped
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -29,7 +36,8 @@ from harness_learning import scoring, vision
 from harness_learning.learners import from_state, load_learner_config, make_learner
 from harness_learning.learners.base import Learner, TrialResult
 from harness_learning.memory import RunMemory
-from harness_learning.msg import ExecutePathAction, ExecutePathGoal
+from harness_learning.msg import ExecutePathAction, ExecutePathGoal, MoveToAction, MoveToGoal
+from harness_learning.realignment import AlignmentRecord, realign_path, shift_parameters
 from harness_learning.ros.path_markers import paths_marker_array
 from harness_learning.ros.trial_log import (
     TrialClock,
@@ -65,7 +73,11 @@ class SupervisorParams:
     retry_on: ExecutePath failure messages that are no fault of the path (sensor, joint-state
     streams), after which the same path is run again, at most max_retries times;
     report: write the figures at the end; linger: keep the node (and its latched
-    markers) up after learning stopped, until shutdown.
+    markers) up after learning stopped, until shutdown;
+    use_move_to: transit moves (picture pose, robot approach) through the MoveTo action
+    move_to_action (else ExecutePath); picture_pose: the named MoveTo pose of the picture,
+    reached after a lift of picture_lift [m]; realign: apply the board shift from
+    realign_service (its calibration record alignment_record must exist).
     """
 
     task_file: str
@@ -93,6 +105,13 @@ class SupervisorParams:
     retry_on: tuple[str, ...] = ("sensor timeout", "joint states stale", "no /joint_states")
     report: bool = True
     linger: bool = False
+    use_move_to: bool = True
+    move_to_action: str = "/learning_server/move_to"
+    picture_pose: str = "picture"
+    picture_lift: float = 0.06
+    realign: bool = False
+    realign_service: str = "/alignment_node/realign"
+    alignment_record: str = ""
 
     def __post_init__(self) -> None:
         for name in ("task_file", "run_dir", "learner_config", "camera_config"):
@@ -104,7 +123,10 @@ class SupervisorParams:
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ValueError(f"supervisor parameter ~{name} must be an integer >= {low}, "
                                  f"got {v!r}")
-        for name, low, high in (("lift", 0.0, 0.3), ("move_speed", 1e-3, 0.25),
+        if self.realign and not self.alignment_record:
+            raise ValueError("supervisor parameter ~alignment_record must be set when ~realign")
+        for name, low, high in (("lift", 0.0, 0.3), ("picture_lift", 0.0, 0.3),
+                                ("move_speed", 1e-3, 0.25),
                                 ("action_timeout", 1.0, 3600.0),
                                 ("connect_timeout", 1.0, 3600.0),
                                 ("restore_settle", 0.0, 10.0)):
@@ -146,6 +168,9 @@ class Supervisor:
         self._release = rospy.ServiceProxy(params.release_service, Trigger)
         self._grasp = rospy.ServiceProxy(params.grasp_service, Trigger)
         self._reset = rospy.ServiceProxy(params.reset_service, Trigger)
+        self._move_to = actionlib.SimpleActionClient(params.move_to_action, MoveToAction)
+        self._realign = rospy.ServiceProxy(params.realign_service, Trigger)
+        self.shift: np.ndarray | None = None  # board shift since calibration (4×4), realign
 
     # --- start ---------------------------------------------------------------------------
 
@@ -175,9 +200,15 @@ class Supervisor:
         if not self._execute.wait_for_server(rospy.Duration(timeout)):
             raise RuntimeError(f"ExecutePath server {self.params.execute_action} not available "
                                f"after {timeout} s")
+        if self.params.use_move_to and not self._move_to.wait_for_server(
+                rospy.Duration(timeout)):
+            raise RuntimeError(f"MoveTo server {self.params.move_to_action} not available "
+                               f"after {timeout} s")
         proxies = [self._get_mask, self._release, self._grasp]
         if self.params.sim:
             proxies.append(self._reset)
+        if self.params.realign:
+            proxies.append(self._realign)
         for proxy in proxies:
             try:
                 proxy.wait_for_service(timeout)
@@ -185,22 +216,98 @@ class Supervisor:
                 raise RuntimeError(f"service {proxy.resolved_name} not available after "
                                    f"{timeout} s") from error
 
+    def realign_board(self) -> None:
+        """Fetch the board shift since calibration from the alignment node (realign)."""
+        record = Path(self.params.alignment_record)
+        if not record.exists():
+            raise RuntimeError(f"realign: no calibration record {record}; call "
+                               "/alignment_node/calibrate with the board in its calibration "
+                               "place first")
+        if self.params.sim:
+            # The marker-view move is made without the bundle (as the calibration was): the
+            # world's start state, released; take_static's reset grasps it again.
+            for proxy in (self._reset, self._release):
+                ok, message = self._trigger(proxy)
+                if not ok:
+                    raise RuntimeError(f"realign: {message}")
+        ok, message = self._trigger(self._realign)
+        if not ok:
+            raise RuntimeError(f"realign failed: {message}")
+        self.shift = AlignmentRecord.load(record).shift
+        s = shift_parameters(self.shift)
+        rospy.loginfo("realigned task %s by dx=%+.1f mm dy=%+.1f mm yaw=%+.2f°", self.task.name,
+                      s["x"] * 1e3, s["y"] * 1e3, s["yaw_deg"])
+
     # --- motions and services ------------------------------------------------------------
 
-    def _move(self, positions: np.ndarray, speed: float, name: str):
-        """ExecutePath through `positions` (M, 3) [m]; returns the result (None: timeout)."""
-        request = hl_path.Path(
-            tuple(hl_path.Waypoint(tuple(p)) for p in np.asarray(positions, dtype=float)),
-            name=name, frame=self.task.frame, orientation=self.task.orientation, speed=speed)
-        return self._execute_path(request)
+    def _move(self, positions: np.ndarray, speed: float, name: str, then=()):
+        """ExecutePath through `positions` (M, 3) [m, calibration frame: realigned], then the
+        off-board points `then` (not realigned); returns the result (None: timeout)."""
+        board = tuple(hl_path.Waypoint(tuple(p)) for p in np.asarray(positions, dtype=float))
+        extra = tuple(hl_path.Waypoint(tuple(float(v) for v in p)) for p in then)
+        request = hl_path.Path(board + extra, name=name, frame=self.task.frame,
+                               orientation=self.task.orientation, speed=speed)
+        if self.shift is not None:
+            moved = realign_path(request, self.shift)
+            request = replace(moved, waypoints=moved.waypoints[:len(board)] + extra)
+        return self._execute_path(request, aligned=True)
 
-    def _execute_path(self, path: hl_path.Path):
+    def _execute_path(self, path: hl_path.Path, aligned: bool = False):
+        """ExecutePath of `path` (calibration frame, realigned unless `aligned`)."""
+        if self.shift is not None and not aligned:
+            path = realign_path(path, self.shift)
         goal = ExecutePathGoal(path=hl_path.to_msg(path, hl_msg))
         self._execute.send_goal(goal)
         if not self._execute.wait_for_result(rospy.Duration(self.params.action_timeout)):
             self._execute.cancel_goal()
             return None
         return self._execute.get_result()
+
+    def _transit(self, goal: MoveToGoal) -> tuple[bool, str]:
+        """MoveTo `goal` (action_timeout): (success, message)."""
+        self._move_to.send_goal(goal)
+        if not self._move_to.wait_for_result(rospy.Duration(self.params.action_timeout)):
+            self._move_to.cancel_goal()
+            return False, "move_to: timeout"
+        result = self._move_to.get_result()
+        if result is None or not result.success:
+            return False, f"move_to: {'no result' if result is None else result.message}"
+        return True, ""
+
+    def _to_picture(self, board_point: np.ndarray, name: str) -> tuple[bool, str]:
+        """From `board_point` (where the bundle was released) to the picture pose."""
+        if self.params.use_move_to:
+            return self._transit(MoveToGoal(named=self.params.picture_pose,
+                                            lift=self.params.picture_lift))
+        lifted = board_point + np.array([0.0, 0.0, self.params.lift])
+        result = self._move(np.array([lifted]), self.params.move_speed, name,
+                            then=[self.task.picture_position])
+        if result is None or not result.success:
+            return False, "timeout" if result is None else result.message
+        return True, ""
+
+    def _approach(self, point: np.ndarray, name: str) -> tuple[bool, str]:
+        """Robot: to `point` [m, calibration frame] from above: MoveTo (use_move_to) or
+        ExecutePath to a pose `lift` above it, then ExecutePath down to it."""
+        above = point + np.array([0.0, 0.0, self.params.lift])
+        if self.params.use_move_to:
+            target = hl_path.Path((hl_path.Waypoint(tuple(above)),), name=name,
+                                  frame=self.task.frame, orientation=self.task.orientation)
+            if self.shift is not None:
+                target = realign_path(target, self.shift)
+            pose = PoseStamped()
+            pose.header.frame_id = target.frame
+            (pose.pose.position.x, pose.pose.position.y,
+             pose.pose.position.z) = target.waypoints[0].position
+            (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
+             pose.pose.orientation.w) = target.orientation
+            ok, message = self._transit(MoveToGoal(pose=pose))
+            if not ok:
+                return False, message
+        result = self._move(np.array([above, point]), self.params.move_speed, name)
+        if result is None or not result.success:
+            return False, "timeout" if result is None else result.message
+        return True, ""
 
     def _trigger(self, proxy: rospy.ServiceProxy) -> tuple[bool, str]:
         try:
@@ -227,11 +334,9 @@ class Supervisor:
     def _picture(self) -> tuple[bool, str]:
         """Move to the picture position and check the insertion: (inserted, message)."""
         end = np.asarray(self.initial_path.waypoints[-1].position)
-        lifted = end + np.array([0.0, 0.0, self.params.lift])
-        result = self._move(np.array([lifted, self.task.picture_position]),
-                            self.params.move_speed, f"{self.task.name}_picture")
-        if result is None or not result.success:
-            return False, f"picture move failed: {'timeout' if result is None else result.message}"
+        ok, message = self._to_picture(end, f"{self.task.name}_picture")
+        if not ok:
+            return False, f"picture move failed: {message}"
         response, message = self._mask(new_static=False)
         if response is None:
             return False, message
@@ -254,21 +359,23 @@ class Supervisor:
             rospy.sleep(self.params.restore_settle)
             return
         start = np.asarray(self.initial_path.waypoints[0].position)
-        lift = np.array([0.0, 0.0, self.params.lift])
         if released_at is None:
-            route, speed = np.array([start + lift, start]), self.params.move_speed
-        else:
-            result = self._move(np.array([released_at + lift, released_at]),
-                                self.params.move_speed, "approach")
-            if result is None or not result.success:
-                raise RuntimeError(f"restore failed: no approach to {released_at.tolist()} m")
-            ok, message = self._trigger(self._grasp)
+            ok, message = self._approach(start, f"{self.task.name}_restore")
             if not ok:
-                raise RuntimeError(f"restore failed: {message}")
-            if np.allclose(released_at, start):
-                return
-            route, speed = self.initial_path.positions[::-1], self.task.speed
-        result = self._move(route, speed, f"{self.task.name}_restore")
+                raise RuntimeError(f"restore failed: no approach to {start.tolist()} m: "
+                                   f"{message}")
+            return
+        ok, message = self._approach(released_at, "approach")
+        if not ok:
+            raise RuntimeError(f"restore failed: no approach to {released_at.tolist()} m: "
+                               f"{message}")
+        ok, message = self._trigger(self._grasp)
+        if not ok:
+            raise RuntimeError(f"restore failed: {message}")
+        if np.allclose(released_at, start):
+            return
+        result = self._move(self.initial_path.positions[::-1], self.task.speed,
+                            f"{self.task.name}_restore")
         if result is None or not result.success:
             raise RuntimeError(f"restore path failed: "
                                f"{'timeout' if result is None else result.message}")
@@ -280,11 +387,10 @@ class Supervisor:
         ok, message = self._trigger(self._release)
         if not ok:
             raise RuntimeError(f"release for the static frame failed: {message}")
-        lifted = start + np.array([0.0, 0.0, self.params.lift])
-        result = self._move(np.array([lifted, self.task.picture_position]),
-                            self.params.move_speed, "static_picture")
-        if result is None or not result.success:
-            raise RuntimeError("could not reach the picture position for the static frame")
+        ok, message = self._to_picture(start, "static_picture")
+        if not ok:
+            raise RuntimeError(f"could not reach the picture pose for the static frame: "
+                               f"{message}")
         response, message = self._mask(new_static=True)
         if response is None:
             raise RuntimeError(f"static frame failed: {message}")
@@ -392,6 +498,8 @@ def main() -> None:
     params = SupervisorParams.from_params()
     supervisor = Supervisor(params)
     supervisor.connect()
+    if params.realign:
+        supervisor.realign_board()
     supervisor.take_static()
     reasons = supervisor.run()
     rospy.loginfo("learning stopped: %s; run directory %s", reasons, params.run_dir)
