@@ -27,7 +27,7 @@ import numpy as np
 
 from harness_learning.learners.config import LearnerConfig
 from harness_learning.path import Path
-from harness_learning.scoring import FAILURE_SCORE
+from harness_learning.scoring import FAILURE_SCORE, saturated
 
 __all__ = [
     "FAILURE_SCORE", "Learner", "LearnerResult", "TrialResult", "rng_from_state", "rng_state",
@@ -142,6 +142,17 @@ class Learner(ABC):
     @abstractmethod
     def stop(self) -> dict[str, Any]:
         """Reasons to stop, e.g. {"budget": 240} or {"saturation": ...}; empty to go on."""
+
+    def _budget_and_saturation(self, trials: int, best_history: Sequence[float]) -> dict[str, Any]:
+        """The stop reasons every learner shares: the trial budget and score saturation."""
+        reasons: dict[str, Any] = {}
+        if trials >= self.config.budget:
+            reasons["budget"] = self.config.budget
+        epsilon, generations = self.config.saturation_epsilon, self.config.saturation_generations
+        if saturated(best_history, epsilon, generations):
+            reasons["saturation"] = {"epsilon": epsilon, "generations": generations,
+                                     "best": best_history[-1]}
+        return reasons
 
     @abstractmethod
     def state(self) -> dict[str, Any]:

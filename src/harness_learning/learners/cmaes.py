@@ -113,14 +113,7 @@ class CmaesLearner(Learner):
 
     def stop(self) -> dict[str, Any]:
         reasons: dict[str, Any] = {f"cma_{k}": v for k, v in self._es.stop().items()}
-        if self._trials >= self.config.budget:
-            reasons["budget"] = self.config.budget
-        if scoring.saturated(self.best_history, self.config.saturation_epsilon,
-                             self.config.saturation_generations):
-            reasons["saturation"] = {"epsilon": self.config.saturation_epsilon,
-                                     "generations": self.config.saturation_generations,
-                                     "best": self.best_history[-1]}
-        return reasons
+        return reasons | self._budget_and_saturation(self._trials, self.best_history)
 
     @property
     def result(self) -> LearnerResult | None:

@@ -121,15 +121,7 @@ class GeneticLearner(Learner):
                 self._end_generation()
 
     def stop(self) -> dict[str, Any]:
-        reasons: dict[str, Any] = {}
-        if self._trials >= self.config.budget:
-            reasons["budget"] = self.config.budget
-        if scoring.saturated(self.best_history, self.config.saturation_epsilon,
-                             self.config.saturation_generations):
-            reasons["saturation"] = {"epsilon": self.config.saturation_epsilon,
-                                     "generations": self.config.saturation_generations,
-                                     "best": self.best_history[-1]}
-        return reasons
+        return self._budget_and_saturation(self._trials, self.best_history)
 
     @property
     def result(self) -> LearnerResult | None:

@@ -24,6 +24,7 @@ import numpy as np
 import yaml
 
 from harness_learning import core
+from harness_learning.execution import interpolate_joints
 from harness_learning.robot_description import panda_kinematics
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[3]
@@ -130,15 +131,7 @@ class TrajectoryFollower:
             return float(max(ends))
 
     def _interpolate(self, t: float) -> np.ndarray:
-        times, joints = self._times, self._joints
-        if t <= times[0]:
-            return joints[0].copy()
-        if t >= times[-1]:
-            return joints[-1].copy()
-        i = int(np.searchsorted(times, t, side="right")) - 1
-        span = times[i + 1] - times[i]
-        alpha = (t - times[i]) / span if span > 0.0 else 1.0
-        return joints[i] + alpha * (joints[i + 1] - joints[i])
+        return interpolate_joints(self._times, self._joints, t)
 
 
 class ArmTracking:
