@@ -114,14 +114,8 @@ class RunMemory:
                 "score_kind": scoring.check_kind(score_kind), "wall_time": time.time(),
                 **result.to_dict()}
         data = (json.dumps(line, allow_nan=False) + "\n").encode()
-        fd = os.open(self.trials_file, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-        try:
-            written = 0
-            while written < len(data):
-                written += os.write(fd, data[written:])
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+        _write_fsynced(os.open(self.trials_file, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644),
+                       data)
         self._n_trials = index + 1
         return index
 
@@ -218,9 +212,8 @@ class RunMemory:
             raise ValueError(f"{self.trials_file}: line {lineno} is not a trial: {e}") from e
 
 
-def _atomic_write(target: FsPath, data: bytes) -> None:
-    tmp = target.with_name(target.name + ".tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+def _write_fsynced(fd: int, data: bytes) -> None:
+    """Writes all of data to the open file descriptor, fsyncs and closes it."""
     try:
         written = 0
         while written < len(data):
@@ -228,6 +221,11 @@ def _atomic_write(target: FsPath, data: bytes) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
+
+
+def _atomic_write(target: FsPath, data: bytes) -> None:
+    tmp = target.with_name(target.name + ".tmp")
+    _write_fsynced(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644), data)
     os.replace(tmp, target)
     _fsync_dir(target.parent)
 
