@@ -143,6 +143,19 @@ class Learner(ABC):
     def stop(self) -> dict[str, Any]:
         """Reasons to stop, e.g. {"budget": 240} or {"saturation": ...}; empty to go on."""
 
+    def _open_candidate(self, candidates: Sequence[Path], outcomes: Sequence[Any],
+                        result: TrialResult) -> int:
+        """Index of the candidate the result is for: equal path, no outcome yet.
+
+        Raises ValueError naming the generation and the path's positions [m] otherwise.
+        """
+        for j, (path, outcome) in enumerate(zip(candidates, outcomes, strict=True)):
+            if outcome is None and path == result.path:
+                return j
+        raise ValueError(f"result for a path that is not an open candidate of generation "
+                         f"{self.generation} (positions "
+                         f"{result.path.positions.round(4).tolist()})")
+
     def _budget_and_saturation(self, trials: int, best_history: Sequence[float]) -> dict[str, Any]:
         """The stop reasons every learner shares: the trial budget and score saturation."""
         reasons: dict[str, Any] = {}

@@ -92,12 +92,7 @@ class CmaesLearner(Learner):
 
     def tell(self, results: Sequence[TrialResult]) -> None:
         for result in results:
-            j = next((j for j, (p, s) in enumerate(zip(self._candidates, self._scores,
-                                                       strict=True))
-                      if s is None and p == result.path), None)
-            if j is None:
-                raise ValueError(f"result for a path that is not an open candidate of "
-                                 f"generation {self._generation}")
+            j = self._open_candidate(self._candidates, self._scores, result)
             score = float(result.score) if result.ok else scoring.FAILURE_SCORE
             self._scores[j] = score
             self._trials += 1

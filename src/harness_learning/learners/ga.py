@@ -106,13 +106,7 @@ class GeneticLearner(Learner):
 
     def tell(self, results: Sequence[TrialResult]) -> None:
         for result in results:
-            j = next((j for j, (p, r) in enumerate(zip(self._candidates, self._results,
-                                                       strict=True))
-                      if r is None and p == result.path), None)
-            if j is None:
-                raise ValueError(f"result for a path that is not an open candidate of "
-                                 f"generation {self._generation} (positions "
-                                 f"{result.path.positions.round(4).tolist()})")
+            j = self._open_candidate(self._candidates, self._results, result)
             record = self._record_for(result.path)
             record.add(result)
             self._results[j] = record
