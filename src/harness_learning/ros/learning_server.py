@@ -187,15 +187,7 @@ class LearningServer:
             result.message = "preempted before the trajectory was sent"
             self._server.set_preempted(result, result.message)
             return
-        trajectory = convert.joint_trajectory(self._config.joint_names, execution.plan.times,
-                                              execution.plan.joints)
-        with self._lock:
-            stamp = rospy.get_rostime()
-            trajectory.header.stamp = stamp
-            execution.start = execution.last_wrench = stamp.to_sec()
-            self._execution = execution
-            self._command_pub.publish(trajectory)
-            execution.commanded = execution.recording = True
+        self.send_trajectory(execution)
         try:
             self._monitor(execution, result)
         finally:
@@ -206,6 +198,25 @@ class LearningServer:
         with self._lock:
             execution.recording = False
             self._hold_locked(execution, rospy.get_rostime().to_sec())
+
+    def send_trajectory(self, execution: Execution, refuse_if_busy: bool = False) -> bool:
+        """Publishes execution.plan as one JointTrajectory stamped now and makes it the running
+        execution (its wrench samples are recorded from here on).
+
+        refuse_if_busy: return False, sending nothing, while another execution runs.
+        """
+        trajectory = convert.joint_trajectory(self._config.joint_names, execution.plan.times,
+                                              execution.plan.joints)
+        with self._lock:
+            if refuse_if_busy and self._execution is not None:
+                return False
+            stamp = rospy.get_rostime()
+            trajectory.header.stamp = stamp
+            execution.start = execution.last_wrench = stamp.to_sec()
+            self._execution = execution
+            self._command_pub.publish(trajectory)
+            execution.commanded = execution.recording = True
+        return True
 
     def _monitor(self, execution: Execution, result: ExecutePathResult) -> None:
         """Follows the motion until success, a failure or a cancel, then sends the result."""

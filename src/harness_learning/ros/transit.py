@@ -31,7 +31,6 @@ from harness_learning.execution import (
     joint_error,
 )
 from harness_learning.msg import MoveToAction, MoveToFeedback, MoveToGoal, MoveToResult
-from harness_learning.ros import convert
 from harness_learning.ros.learning_server import Execution, LearningServer
 from harness_learning.ros.path_markers import line_strip
 from harness_learning.transit import (
@@ -182,20 +181,7 @@ class TransitServer:
             return
         execution = Execution(plan=transit.plan, recorder=ForceRecorder(
             ls._config.d_sc, ls._config.force_limit, core))
-        trajectory = convert.joint_trajectory(ls._config.joint_names, transit.plan.times,
-                                              transit.plan.joints)
-        with ls._lock:
-            if ls._execution is not None:
-                busy = True
-            else:
-                busy = False
-                stamp = rospy.get_rostime()
-                trajectory.header.stamp = stamp
-                execution.start = execution.last_wrench = stamp.to_sec()
-                ls._execution = execution
-                ls._command_pub.publish(trajectory)
-                execution.commanded = execution.recording = True
-        if busy:
+        if not ls.send_trajectory(execution, refuse_if_busy=True):
             result.message = "busy: another motion is executing"
             self._action.set_aborted(result, result.message)
             return
