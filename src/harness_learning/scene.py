@@ -1,6 +1,6 @@
 """The transit planner's scene: the table, the connector blocks and the clips as boxes.
 
-Everything is read from config/board.yaml through the sim config loader, so the planner sees
+Everything is read from config/board.yaml through harness_learning.board, so the planner sees
 the same objects as the simulation. Frame: panda_link0 (the board frame at its configured
 pose; z = 0 is the table top). Units: metres, radians. Pure Python (no ROS).
 
@@ -16,13 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness_learning.sim.config import (
-    BoardConfig,
-    CableConfig,
-    ClipConfig,
-    default_board_yaml,
-    load_board_config,
-)
+from harness_learning.board import Board, CableConfig, ClipConfig, default_board_yaml, load_board
 
 # The table the robot and the board stand on, larger than the simulated one (x in [-0.1, 1.1],
 # y in [-0.8, 0.8]) so that the space behind and beside the robot is kept clear too.
@@ -82,7 +76,7 @@ def clip_box(clip: ClipConfig) -> SceneBox:
                     half_extents=(0.5 * clip.length, half_across, 0.5 * top), yaw=clip.yaw)
 
 
-def scene_boxes(board: BoardConfig,
+def scene_boxes(board: Board,
                 board_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> list[SceneBox]:
     """The table, every connector block and every clip, in panda_link0.
 
@@ -104,7 +98,7 @@ def scene_boxes(board: BoardConfig,
 def load_scene(board_yaml: str | Path | None = None,
                board_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> list[SceneBox]:
     """scene_boxes() of config/board.yaml (default: the package's)."""
-    return scene_boxes(load_board_config(board_yaml or default_board_yaml()), board_pose)
+    return scene_boxes(load_board(board_yaml or default_board_yaml()), board_pose)
 
 
 def core_boxes(boxes: list[SceneBox]) -> list:
