@@ -16,4 +16,4 @@ bench: setup
 	@bash -c 'source scripts/env.sh && for b in bench/*_bench.py; do echo "== $$b"; python $$b || exit 1; done'
 
 clean:
-	rm -rf .ws .stamps test-results
+	rm -rf "$$(bash -c 'source scripts/workspace.sh && echo $$HL_WS')" .ws .stamps test-results

@@ -1,9 +1,18 @@
-# Source this to work in the package's environment: the venv and the catkin devel space.
-_hl_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+# Source this to work in the package's environment: the venv and the catkin devel space
+# (built by scripts/setup.sh in $HL_WS, outside the repository: see scripts/workspace.sh).
+_hl_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)"
+# shellcheck disable=SC1091
+source "$_hl_root/scripts/workspace.sh"
+if [ ! -f "$HL_WS/devel/setup.bash" ]; then
+  echo "env.sh: no devel space in $HL_WS: run 'make setup' (bash scripts/setup.sh) first" >&2
+  unset _hl_root
+  return 1 2>/dev/null || exit 1
+fi
 # shellcheck disable=SC1091
 source "$_hl_root/.venv/bin/activate"
-source "$_hl_root/.ws/devel/setup.bash"
+# shellcheck disable=SC1091
+source "$HL_WS/devel/setup.bash"
 export MUJOCO_GL="${MUJOCO_GL:-osmesa}"
 export PYOPENGL_PLATFORM="${PYOPENGL_PLATFORM:-osmesa}"
-export ROS_HOME="${ROS_HOME:-$_hl_root/.ws/ros_home}"
+export ROS_HOME="${ROS_HOME:-$HL_WS/ros_home}"
 unset _hl_root

@@ -32,7 +32,7 @@ echo "=== pytest"
 python -m pytest -q -p no:cacheprovider test/unit --junitxml="$results/pytest.xml" || status=1
 
 echo "=== gtest"
-"$root/.ws/devel/lib/harness_learning/test_core" --gtest_output="xml:$results/gtest.xml" \
+"$HL_WS/devel/lib/harness_learning/test_core" --gtest_output="xml:$results/gtest.xml" \
   | tail -3 || status=1
 
 for t in test/rostest/*.test; do

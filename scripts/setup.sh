@@ -2,7 +2,7 @@
 # One-command set-up: Debian packages, the .venv, pinned pip packages, catkin build.
 # Idempotent: each step is skipped when its result is already there.
 set -euo pipefail
-root="$(cd "$(dirname "$0")/.." && pwd)"
+root="$(cd "$(dirname "$0")/.." && pwd -P)"
 cd "$root"
 mkdir -p .stamps
 
@@ -32,14 +32,17 @@ if [ "$(cat .stamps/pip 2>/dev/null)" != "$req_hash" ]; then
   echo "$req_hash" > .stamps/pip
 fi
 
-# 3. The catkin workspace (git-ignored): .ws/src/harness_learning -> the repository.
-mkdir -p .ws/src
-[ -L .ws/src/harness_learning ] || ln -s ../.. .ws/src/harness_learning
+# 3. The catkin workspace, outside the repository ($HL_WS, see scripts/workspace.sh):
+#    $HL_WS/src/harness_learning -> this repository.
+# shellcheck disable=SC1091
+source scripts/workspace.sh
+mkdir -p "$HL_WS/src"
+[ "$(readlink "$HL_WS/src/harness_learning")" = "$root" ] || ln -sfn "$root" "$HL_WS/src/harness_learning"
 # shellcheck disable=SC1091
 source .venv/bin/activate
-cd .ws
+cd "$HL_WS"
 # flock: several shells (or helpers) may build at once; catkin's build tree is not re-entrant.
 flock "$root/.stamps/build.lock" catkin_make -DPYTHON_EXECUTABLE="$root/.venv/bin/python" \
   -DCMAKE_BUILD_TYPE=Release -DCATKIN_ENABLE_TESTING=ON --make-args all tests -j2 \
   >"$root/.stamps/build.log" 2>&1 || { tail -40 "$root/.stamps/build.log"; echo "[setup] build failed (full log: .stamps/build.log)"; exit 1; }
-echo "[setup] ready: source scripts/env.sh to use the workspace"
+echo "[setup] ready: source scripts/env.sh to use the workspace ($HL_WS)"
