@@ -200,3 +200,45 @@ def test_config_file_and_validation(tmp_path):
         LearnerConfig(kind="pso")
     with pytest.raises(ValueError, match="score kind 'sum' unknown"):
         LearnerConfig(score_kind="sum")
+
+
+def test_mutation_probabilities_follow_the_measured_waypoint_samples_when_speed_is_uneven():
+    """Issue 18: the arm is slow over the first half of the path (measured samples far from
+    the constant-speed estimate); the GA's P_i must sum the penalties around the measured
+    samples (DESIGN §9, computed here directly), not around the path-length estimate."""
+    n_r = 1000
+    measured = np.array([0, 160, 330, 500, 640, 760, 860, 930, 970, 999])
+    estimate = scoring.waypoint_samples_from_length(INITIAL, n_r)
+    assert np.abs(measured - estimate)[1:-1].max() > 200  # uneven speed
+    weights = {1: 1.0, 2: 6.0, 3: 0.5, 4: 2.0, 5: 0.25, 6: 3.0, 7: 4.0}
+    pen = np.full(n_r, 1e-3)
+    for i, w in weights.items():
+        pen[measured[i]] += w
+    half = n_r // (2 * len(INITIAL))
+    direct = np.array([pen[max(c - half, 0): c + half + 1].sum()
+                       for c in measured[list(INITIAL.mutable_indices)]])
+    direct /= direct.sum()
+    # the initial path is told with the measured samples and is the best of its generation
+    learner = GeneticLearner(INITIAL, LearnerConfig(seed=8))
+    for p in learner.ask():
+        if p == INITIAL:
+            learner.tell([TrialResult(p, True, True, np.full(n_r, 3.0), -1.0, pen, measured)])
+        else:
+            learner.tell([fixed_score_result(p, -100.0)])
+    elite = learner.elites[0]
+    assert elite.path == INITIAL
+    np.testing.assert_array_equal(elite.waypoint_samples, measured)
+    p_measured = scoring.mutation_probabilities(INITIAL, elite.penalties, elite.waypoint_samples)
+    np.testing.assert_allclose(p_measured, direct, rtol=1e-9)
+    p_estimated = scoring.mutation_probabilities(INITIAL, elite.penalties, None)
+    assert np.abs(p_estimated - direct).max() > 0.2
+    # and the children the GA makes from that elite follow it
+    n = 4000
+    counts = np.zeros(len(INITIAL), dtype=int)
+    for _ in range(n):
+        (moved,) = differing_points(learner.make_child(elite), INITIAL)
+        counts[moved] += 1
+    observed = counts[list(INITIAL.mutable_indices)]
+    chi2 = float(np.sum((observed - n * direct) ** 2 / (n * direct)))
+    assert chi2 < 22.46  # chi-square 0.999 quantile, 6 degrees of freedom
+    assert float(np.sum((observed - n * p_estimated) ** 2 / (n * p_estimated))) > 100.0
