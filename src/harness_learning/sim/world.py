@@ -160,6 +160,12 @@ class World:
             self._noise_next += 1
         return w
 
+    def seed_noise(self, seed: int) -> None:
+        """Restart the sensor noise stream from `seed`: the noise of the readings that follow
+        depends on the seed only, not on how many readings came before (one trial's noise)."""
+        self._rng = np.random.default_rng(seed)
+        self._noise_next = len(self._noise)  # the next reading draws a fresh block
+
     # ---- grasp --------------------------------------------------------------------------
     def grip_point(self) -> np.ndarray:
         """(3,) [m] the finger–cable contact point, d_sc along the fingers."""
