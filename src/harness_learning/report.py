@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path as FsPath
@@ -305,9 +306,31 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("run_dir", help="run directory holding trials.jsonl")
     parser.add_argument("--out", default=None, help="output directory (default: RUN_DIR)")
     args = parser.parse_args(argv)
-    for f in write_report(args.run_dir, args.out):
+    problem = missing_trials(FsPath(args.run_dir))
+    if problem:
+        print(f"report: {problem}", file=sys.stderr)
+        return 1
+    try:
+        files = write_report(args.run_dir, args.out)
+    except (ValueError, OSError) as error:
+        print(f"report: {args.run_dir}: {error}", file=sys.stderr)
+        return 1
+    for f in files:
         print(f)
     return 0
+
+
+def missing_trials(run_dir: FsPath) -> str:
+    """Why `run_dir` holds no trials to report ('' when it has trials.jsonl with content)."""
+    trials = RunMemory(run_dir).trials_file
+    if not run_dir.is_dir():
+        return f"{run_dir}: no such run directory"
+    if not trials.is_file():
+        return (f"{run_dir} has no trials: no {trials.name} in it (a learning run writes "
+                "one line per trial there; is this the run directory?)")
+    if trials.stat().st_size == 0:
+        return f"{run_dir} has no trials yet: {trials} is empty"
+    return ""
 
 
 if __name__ == "__main__":

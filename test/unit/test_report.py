@@ -1,5 +1,6 @@
 """Reports from a synthetic run directory: the fig. 6.5 PNGs and the Table 6.1-style table."""
 
+import re
 import subprocess
 import sys
 from pathlib import Path as FsPath
@@ -101,3 +102,34 @@ def test_report_of_an_empty_run_is_an_error(tmp_path):
     m.start(task_from_dict(TASK))
     with pytest.raises(ValueError, match="no finished trial"):
         report.write_report(m.run_dir)
+
+
+def run_report(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(ROOT / "nodes" / "report"), *args],
+                          capture_output=True, text=True)
+
+
+@pytest.mark.parametrize("case, expected", [
+    ("started", "has no trials yet: .*trials.jsonl is empty"),
+    ("no_trials_file", "has no trials: no trials.jsonl in it"),
+    ("missing", "no such run directory"),
+])
+def test_report_command_line_without_trials_says_so(tmp_path, case, expected):
+    run_dir = tmp_path / case
+    if case == "started":  # a run that started and executed nothing: task.yaml, empty log
+        RunMemory(run_dir).start(task_from_dict(TASK))
+        (run_dir / "trials.jsonl").touch()
+    elif case == "no_trials_file":
+        run_dir.mkdir()
+    out = run_report(str(run_dir))
+    assert out.returncode == 1
+    assert re.search(f"^report: .*{run_dir}.*{expected}", out.stderr), out.stderr
+    assert "Traceback" not in out.stderr and out.stdout == ""
+    assert not (run_dir / "report.md").exists()
+
+
+def test_report_command_line_names_a_bad_trial_line(tmp_path):
+    tmp_path.joinpath("trials.jsonl").write_text('{"trial": 0\n')
+    out = run_report(str(tmp_path))
+    assert out.returncode == 1 and "Traceback" not in out.stderr
+    assert "trials.jsonl: line 1" in out.stderr, out.stderr
