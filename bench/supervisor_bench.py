@@ -35,7 +35,7 @@ from harness_learning.learners.base import TrialResult
 from harness_learning.memory import RunMemory
 from harness_learning.path import load_task
 from harness_learning.ros.path_markers import paths_marker_array
-from harness_learning.ros.trial_log import TrialClock
+from harness_learning.trial_log import TrialClock
 
 ROOT = FsPath(__file__).resolve().parents[1]
 WAITS = ("execute", "picture", "restore")  # laps spent waiting on other nodes

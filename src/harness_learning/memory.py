@@ -9,7 +9,10 @@ Layout of ``RUN_DIR``::
 
 A trial line holds ``trial`` (0-based index), ``generation``, ``score_kind``, ``wall_time``
 [s since the epoch] and the fields of :class:`~harness_learning.learners.base.TrialResult`
-(path, success, insertion, forces [N], score, waypoint_samples, duration [s], message, timing).
+(path, success, insertion, forces [N], score, waypoint_samples, duration [s], message, timing),
+then the cell's extra fields of that trial (e.g. ``bias`` {"force": [N] ×3, "torque": [N m]
+×3} of the sensor tare, ``bag`` the trial's rosbag relative to RUN_DIR, ``server_lost`` the
+times the trial was stopped unscored and run again because the action server was lost).
 
 Resuming reads the checkpoint and every trial; the trials that finished after the checkpoint
 (index >= checkpoint["trials"]) are told to the restored learner, so no finished trial is lost
@@ -22,7 +25,7 @@ import json
 import os
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path as FsPath
 from typing import Any
 
@@ -31,6 +34,9 @@ from harness_learning.learners.base import Learner, TrialResult
 from harness_learning.path import Path, Task, load_task, save_task
 
 CHECKPOINT_VERSION = 1
+# A trial line's own fields; any other field is one of the cell's extras.
+LINE_FIELDS = frozenset({"trial", "generation", "score_kind", "wall_time",
+                         *(f.name for f in fields(TrialResult))})
 
 
 @dataclass
@@ -42,6 +48,7 @@ class TrialRecord:
     score_kind: str
     wall_time: float  # [s] since the epoch, when the line was written
     result: TrialResult
+    extra: dict[str, Any] = field(default_factory=dict)  # the cell's extra fields
 
 
 @dataclass
@@ -106,13 +113,19 @@ class RunMemory:
             self._n_trials = len(self.read_trials())
         return self._n_trials
 
-    def append_trial(self, result: TrialResult, generation: int, score_kind: str) -> int:
-        """Append one finished trial; returns its index. The line is flushed and fsync'ed
-        before this returns, so it survives a crash of the process or the machine."""
+    def append_trial(self, result: TrialResult, generation: int, score_kind: str,
+                     extra: Mapping[str, Any] | None = None) -> int:
+        """Append one finished trial; returns its index. ``extra``: JSON fields added to the
+        line (names other than a trial line's own). The line is flushed and fsync'ed before
+        this returns, so it survives a crash of the process or the machine."""
         index = self.n_trials
         line = {"trial": index, "generation": int(generation),
                 "score_kind": scoring.check_kind(score_kind), "wall_time": time.time(),
                 **result.to_dict()}
+        clash = sorted(LINE_FIELDS & set(extra or {}))
+        if clash:
+            raise ValueError(f"extra trial field {clash[0]!r} is a field of the trial line")
+        line.update(extra or {})
         data = (json.dumps(line, allow_nan=False) + "\n").encode()
         _write_fsynced(os.open(self.trials_file, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644),
                        data)
@@ -207,7 +220,8 @@ class RunMemory:
             if result.ok and result.forces.size:
                 result.penalties = scoring.penalties(result.forces, d["score_kind"])
             return TrialRecord(int(d["trial"]), int(d["generation"]), str(d["score_kind"]),
-                               float(d["wall_time"]), result)
+                               float(d["wall_time"]), result,
+                               {k: v for k, v in d.items() if k not in LINE_FIELDS})
         except (ValueError, KeyError, TypeError) as e:
             raise ValueError(f"{self.trials_file}: line {lineno} is not a trial: {e}") from e
 

@@ -6,7 +6,7 @@ import pytest
 
 from harness_learning.learners.base import LearnerResult, TrialResult
 from harness_learning.path import Path, Waypoint
-from harness_learning.ros.trial_log import (
+from harness_learning.trial_log import (
     TrialClock,
     best_score,
     improvement_percent,

@@ -39,7 +39,7 @@ from harness_learning.memory import RunMemory
 from harness_learning.msg import ExecutePathAction, ExecutePathGoal, MoveToAction, MoveToGoal
 from harness_learning.realignment import AlignmentRecord, realign_path, shift_parameters
 from harness_learning.ros.path_markers import paths_marker_array
-from harness_learning.ros.trial_log import (
+from harness_learning.trial_log import (
     TrialClock,
     best_score,
     initial_score,

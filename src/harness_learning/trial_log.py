@@ -1,4 +1,4 @@
-"""The supervisor's per-trial bookkeeping: wall-clock laps and the two log lines.
+"""The learning loop's per-trial bookkeeping: wall-clock laps and the two log lines.
 
 Pure Python (no rospy) so the benchmark and the tests use exactly what the node uses.
 """
@@ -32,6 +32,13 @@ class TrialClock:
         if own:
             self.own += elapsed
         return elapsed
+
+    def absorb(self, laps: dict[str, float]) -> None:
+        """Adds the laps [s] another part timed (a cell: waits on other nodes, not own time)
+        and closes the time since the last lap, which they cover."""
+        for name, elapsed in laps.items():
+            self.laps[name] = self.laps.get(name, 0.0) + float(elapsed)
+        self._last = time.monotonic()
 
     @property
     def total(self) -> float:
