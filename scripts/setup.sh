@@ -46,3 +46,7 @@ flock "$root/.stamps/build.lock" catkin_make -DPYTHON_EXECUTABLE="$root/.venv/bi
   -DCMAKE_BUILD_TYPE=Release -DCATKIN_ENABLE_TESTING=ON --make-args all tests -j2 \
   >"$root/.stamps/build.log" 2>&1 || { tail -40 "$root/.stamps/build.log"; echo "[setup] build failed (full log: .stamps/build.log)"; exit 1; }
 echo "[setup] ready: source scripts/env.sh to use the workspace ($HL_WS)"
+if [ -e "$root/.ws" ]; then
+  echo "[setup] note: $root/.ws is the old in-tree workspace (its link back into the repository" \
+    "makes find/rosrun loop); remove it: rm -rf $root/.ws"
+fi
