@@ -18,6 +18,8 @@ from typing import Any
 import cv2
 import numpy as np
 
+from .rotations import invert_pose, matrix_to_quaternion, mean_quaternion, quaternion_to_matrix
+
 __all__ = [
     "MarkerConfig",
     "MarkerDetection",
@@ -285,12 +287,9 @@ def average_poses(poses: list[np.ndarray]) -> np.ndarray:
     """Mean of rigid transforms: arithmetic mean of translations, Markley's quaternion mean."""
     if not poses:
         raise ValueError("average_poses: no poses to average")
-    rotations = np.array([p[:3, :3] for p in poses])
-    quats = np.array([_quaternion(r) for r in rotations])
-    accumulator = quats.T @ quats
-    mean_quat = np.linalg.eigh(accumulator)[1][:, -1]
     mean = np.eye(4)
-    mean[:3, :3] = _rotation(mean_quat)
+    mean[:3, :3] = quaternion_to_matrix(mean_quaternion([matrix_to_quaternion(p[:3, :3])
+                                                         for p in poses]))
     mean[:3, 3] = np.mean([p[:3, 3] for p in poses], axis=0)
     return mean
 
@@ -309,7 +308,7 @@ def _transform(pose: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 def to_marker_frame(points_world: np.ndarray, T_world_marker: np.ndarray) -> np.ndarray:
     """P_marker = T_world_marker⁻¹ · P_world for (N, 3) points [m]."""
-    return _transform(_invert(T_world_marker), points_world)
+    return _transform(invert_pose(T_world_marker), points_world)
 
 
 def to_world_frame(points_marker: np.ndarray, T_world_marker: np.ndarray) -> np.ndarray:
@@ -322,31 +321,3 @@ def realign_points(
 ) -> np.ndarray:
     """Move points that were right for the old marker pose to where the board is now [m]."""
     return to_world_frame(to_marker_frame(points_world, T_world_marker_old), T_world_marker_new)
-
-
-def _invert(pose: np.ndarray) -> np.ndarray:
-    pose = np.asarray(pose, dtype=np.float64)
-    inverse = np.eye(4)
-    inverse[:3, :3] = pose[:3, :3].T
-    inverse[:3, 3] = -pose[:3, :3].T @ pose[:3, 3]
-    return inverse
-
-
-def _quaternion(rotation: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix, w ≥ 0."""
-    rvec = cv2.Rodrigues(np.asarray(rotation, dtype=np.float64))[0].ravel()
-    angle = float(np.linalg.norm(rvec))
-    if angle < 1e-12:
-        return np.array([1.0, 0.0, 0.0, 0.0])
-    axis = rvec / angle
-    return np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis])
-
-
-def _rotation(quat: np.ndarray) -> np.ndarray:
-    w, x, y, z = quat / np.linalg.norm(quat)
-    angle = 2.0 * np.arctan2(np.linalg.norm([x, y, z]), w)
-    axis = np.array([x, y, z])
-    norm = np.linalg.norm(axis)
-    rvec = np.zeros(3) if norm < 1e-12 else axis / norm * angle
-    return cv2.Rodrigues(rvec)[0]
-

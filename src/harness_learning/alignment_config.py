@@ -13,7 +13,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .alignment import MarkerConfig, _rotation
+from .alignment import MarkerConfig
+from .rotations import pose_matrix
 
 __all__ = ["AlignmentConfig", "CaptureConfig", "HandEye", "ViewPose", "load_alignment_config"]
 
@@ -64,11 +65,7 @@ class HandEye:
 
     @property
     def matrix(self) -> np.ndarray:
-        x, y, z, w = self.rotation
-        pose = np.eye(4)
-        pose[:3, :3] = _rotation(np.array([w, x, y, z]))
-        pose[:3, 3] = self.translation
-        return pose
+        return pose_matrix(self.translation, self.rotation)
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .alignment import _invert, _quaternion, _rotation
+from .rotations import invert_pose, matrix_to_quaternion, quaternion_to_matrix
 
 __all__ = [
     "AlignmentRecord",
@@ -39,7 +39,7 @@ def board_shift(
     """
     old = np.asarray(T_world_marker_old, dtype=np.float64)
     new = np.asarray(T_world_marker_new, dtype=np.float64)
-    full = new @ _invert(old)
+    full = new @ invert_pose(old)
     if not planar:
         return full
     m = full[:3, :3]
@@ -67,10 +67,8 @@ def _moved_point(shift: np.ndarray, point: Any) -> tuple[float, float, float]:
 
 
 def _moved_orientation(shift: np.ndarray, quat_xyzw: Any) -> tuple[float, float, float, float]:
-    x, y, z, w = (float(v) for v in quat_xyzw)
-    rotated = shift[:3, :3] @ _rotation(np.array([w, x, y, z]))
-    w2, x2, y2, z2 = _quaternion(rotated)
-    return (float(x2), float(y2), float(z2), float(w2))
+    x, y, z, w = matrix_to_quaternion(shift[:3, :3] @ quaternion_to_matrix(quat_xyzw))
+    return (float(x), float(y), float(z), float(w))
 
 
 def realign_path(path: Any, shift: np.ndarray) -> Any:
@@ -118,7 +116,7 @@ def _matrix(values: Any, where: str) -> np.ndarray:
 
 def marker_frame_points(task: Any, T_world_marker: np.ndarray) -> dict[str, Any]:
     """The task's start, imposed waypoints and end in the marker frame, P_A = (T_W^A)⁻¹ P_W [m]."""
-    inverse = _invert(np.asarray(T_world_marker, dtype=np.float64))
+    inverse = invert_pose(np.asarray(T_world_marker, dtype=np.float64))
 
     def p(point: Any) -> list[float]:
         return [float(v) for v in inverse[:3, :3] @ np.asarray(point, float) + inverse[:3, 3]]

@@ -19,6 +19,7 @@ import numpy as np
 import yaml
 
 from harness_learning.execution import QUATERNION_TOLERANCE, GoalError, Plan
+from harness_learning.rotations import matrix_to_quaternion, pose_matrix
 
 
 def default_robot_yaml() -> Path:
@@ -45,24 +46,6 @@ def _vector(value: Any, n: int, where: str) -> np.ndarray:
     if v is None or v.shape != (n,) or not np.all(np.isfinite(v)):
         raise ValueError(f"{where} = {value!r}: expected a list of {n} finite numbers")
     return v
-
-
-def quaternion_to_matrix(q: np.ndarray) -> np.ndarray:
-    """3x3 rotation of a unit quaternion (x, y, z, w)."""
-    x, y, z, w = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def pose_matrix(position: np.ndarray, orientation: np.ndarray) -> np.ndarray:
-    """(4, 4) transform from a position (3,) [m] and a quaternion (x, y, z, w)."""
-    t = np.eye(4)
-    t[:3, :3] = quaternion_to_matrix(orientation)
-    t[:3, 3] = position
-    return t
 
 
 @dataclass(frozen=True)
@@ -266,8 +249,6 @@ def plan_transit(kinematics: Any, planner: Any, q_start: np.ndarray, goal: Trans
     if goal.lift > 0.0:
         tcp = np.asarray(kinematics.forward(q_start))
         target = tcp[:3, 3] + np.array([0.0, 0.0, goal.lift])
-        from harness_learning.execution import matrix_to_quaternion
-
         try:
             path = kinematics.cartesian_path(q_start, target.reshape(1, 3),
                                              matrix_to_quaternion(tcp[:3, :3]))
