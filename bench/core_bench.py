@@ -24,10 +24,10 @@ ROBOT_YAML = Path(__file__).resolve().parents[1] / "config" / "robot.yaml"
 
 
 def numpy_resample(forces: np.ndarray, n_r: int = 1000) -> np.ndarray:
-    """Vectorised numpy reference of DESIGN §7 for N_s ≥ N_r [N]."""
-    k = len(forces) // n_r
-    head = forces[: (n_r - 1) * k].reshape(n_r - 1, k).mean(axis=1)
-    return np.append(head, forces[(n_r - 1) * k :].mean())
+    """Vectorised numpy reference of DESIGN §7 for N_s ≥ N_r [N]: equal bins, bin j the mean
+    of samples ⌊j·N_s/N_r⌋ … ⌊(j+1)·N_s/N_r⌋ − 1."""
+    edges = np.arange(n_r + 1) * len(forces) // n_r
+    return np.add.reduceat(forces, edges[:-1]) / np.diff(edges)
 
 
 def per_call(fn, arg: np.ndarray, repeats: int = 7, min_time: float = 0.2) -> float:

@@ -20,7 +20,8 @@ kinematics:
   max_joint_step: 0.10         # [rad] largest joint change allowed between neighbouring points
   ik_restarts: 20              # random restarts before a pose is declared unreachable
   ik_position_tolerance: 1.0e-5    # [m]
-  ik_orientation_tolerance: 1.0e-4 # [rad]
+  ik_orientation_tolerance: 1.0e-5 # [rad]
+  ik_time_limit: 0.005         # [s] wall-clock budget of one IK solve (seed and restarts)
   rest_posture_weight: 0.1     # pull of the redundant joint toward the rest posture (0 = none)
 
 server:

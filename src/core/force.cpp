@@ -140,12 +140,14 @@ void resampleForces(const Eigen::Ref<const Eigen::VectorXd>& forces,
     }
     return;
   }
-  // Bin means: k consecutive samples per bin, the last bin takes the rest (k ≤ rest < k + N_r).
-  const Eigen::Index k = n_s / n_r;
-  const double inv_k = 1.0 / static_cast<double>(k);
-  for (Eigen::Index j = 0; j + 1 < n_r; ++j, f += k) out[j] = sum(f, k) * inv_k;
-  const Eigen::Index rest = n_s - (n_r - 1) * k;
-  out[n_r - 1] = sum(f, rest) / static_cast<double>(rest);
+  // Equal bins (DESIGN §7): bin j averages samples ⌊j·N_s/N_r⌋ … ⌊(j+1)·N_s/N_r⌋ − 1, so the
+  // bins hold ⌊N_s/N_r⌋ or ⌈N_s/N_r⌉ samples and each covers 1/N_r of the path.
+  Eigen::Index first = 0;
+  for (Eigen::Index j = 0; j < n_r; ++j) {
+    const Eigen::Index end = (j + 1) * n_s / n_r;
+    out[j] = sum(f + first, end - first) / static_cast<double>(end - first);
+    first = end;
+  }
   // Every sample is in exactly one bin, so a non-finite sample shows in the output.
   if (!out.allFinite()) failNonFinite(forces, "forces");
 }

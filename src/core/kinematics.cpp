@@ -6,6 +6,7 @@
 #include <urdf/model.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <kdl/chain.hpp>
@@ -20,6 +21,7 @@ namespace harness_learning {
 namespace {
 
 using Vector6d = Eigen::Matrix<double, 6, 1>;
+using Clock = std::chrono::steady_clock;
 
 std::string fmt(const char* format, double a = 0, double b = 0, double c = 0) {
   char buf[160];
@@ -48,6 +50,26 @@ Vector6d poseError(const Eigen::Isometry3d& target, const Eigen::Isometry3d& cur
   e.tail<3>() = aa.angle() * aa.axis();
   return e;
 }
+
+/// The seconds of a time limit argument: <= 0 takes the options' value.
+double effectiveLimit(double time_limit, const KinematicsOptions& options) {
+  if (std::isnan(time_limit)) throw std::invalid_argument("time_limit is NaN");
+  return time_limit > 0.0 ? time_limit : options.time_limit;
+}
+
+Clock::time_point deadlineAfter(double seconds) {
+  const Clock::time_point now = Clock::now();
+  const auto budget = std::chrono::duration<double>(seconds);
+  if (budget >= Clock::time_point::max() - now) return Clock::time_point::max();
+  return now + std::chrono::duration_cast<Clock::duration>(budget);
+}
+
+/// How a search for an IK solution ended.
+struct SolveOutcome {
+  bool solved = false;
+  bool timed_out = false;  ///< the time limit ended it before the restarts were spent
+  int restarts_tried = 0;  ///< descents after the one from the seed
+};
 
 /// A chain from the base to one link and, per segment, the index of its joint in q (-1: fixed).
 struct LinkChain {
@@ -112,8 +134,10 @@ struct PandaKinematics::Impl {
            e.tail<3>().norm() < options.orientation_tolerance;
   }
 
-  /// One Levenberg-Marquardt descent from q (in place), clamped to the limits.
-  bool descend(const Eigen::Isometry3d& target, Eigen::VectorXd& q) const {
+  /// One Levenberg-Marquardt descent from q (in place), clamped to the limits; it gives up at
+  /// the first iteration that starts after `deadline`.
+  bool descend(const Eigen::Isometry3d& target, Eigen::VectorXd& q,
+               Clock::time_point deadline) const {
     constexpr double kMaxStep = 0.5;       // [rad] largest joint change per iteration
     constexpr double kMaxNullStep = 0.01;  // [rad] largest rest-posture pull per iteration
     const Eigen::Index n = q.size();
@@ -123,6 +147,7 @@ struct PandaKinematics::Impl {
     double mu = 1e-3;
     for (int it = 0; it < options.max_iterations; ++it) {
       if (converged(e)) return true;
+      if (Clock::now() > deadline) return false;
       // Active set: a joint resting on a limit and pushed past it leaves the Jacobian, so the
       // step moves the free joints along the boundary instead of being clamped away.
       Eigen::MatrixXd jac_free = jac;
@@ -175,6 +200,42 @@ struct PandaKinematics::Impl {
       }
     }
     return converged(e);
+  }
+
+  /// Descents from the seed (clamped to the limits), the rest posture unless it is that seed,
+  /// then random joints (RNG re-seeded per call), until one converges, `restarts` restarts are
+  /// spent or `time_limit` [s] has passed. No descent starts where an earlier one did.
+  SolveOutcome search(const Eigen::Isometry3d& target, const Eigen::VectorXd& seed, int restarts,
+                      double time_limit, Eigen::VectorXd& q,
+                      std::vector<Eigen::VectorXd>* starts = nullptr) const {
+    const Clock::time_point deadline = deadlineAfter(time_limit);
+    SolveOutcome outcome;
+    q = seed.cwiseMax(lower).cwiseMin(upper);
+    const Eigen::VectorXd start = q;
+    if (starts != nullptr) starts->assign(1, q);
+    outcome.solved = descend(target, q, deadline);
+    std::mt19937 rng(options.seed);
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    // A start within 1e-9 rad of an earlier one would repeat its descent.
+    bool rest_tried = (start - options.rest_posture).cwiseAbs().maxCoeff() < 1e-9;
+    while (!outcome.solved && outcome.restarts_tried < restarts) {
+      if (Clock::now() > deadline) {
+        outcome.timed_out = true;
+        break;
+      }
+      if (!rest_tried) {
+        q = options.rest_posture;
+        rest_tried = true;
+      } else {
+        for (Eigen::Index j = 0; j < q.size(); ++j)
+          q[j] = lower[j] + unit(rng) * (upper[j] - lower[j]);
+      }
+      ++outcome.restarts_tried;
+      if (starts != nullptr) starts->push_back(q);
+      outcome.solved = descend(target, q, deadline);
+    }
+    if (!outcome.solved && Clock::now() > deadline) outcome.timed_out = true;
+    return outcome;
   }
 };
 
@@ -260,6 +321,7 @@ PandaKinematics::PandaKinematics(const std::string& urdf_xml, const std::string&
   if (options.max_iterations < 1) throw std::invalid_argument("max_iterations must be >= 1");
   if (options.rest_posture_weight < 0) throw std::invalid_argument("rest_posture_weight < 0");
   for (const auto& [v, what] : {std::pair{options.position_tolerance, "position_tolerance"},
+                                {options.time_limit, "time_limit"},
                                 {options.orientation_tolerance, "orientation_tolerance"},
                                 {options.cartesian_step, "cartesian_step"},
                                 {options.angular_step, "angular_step"},
@@ -306,28 +368,16 @@ Eigen::MatrixXd PandaKinematics::jacobian(const Eigen::VectorXd& q) const {
 }
 
 bool PandaKinematics::solve(const Eigen::Isometry3d& target, const Eigen::VectorXd& seed,
-                            int restarts, Eigen::VectorXd& q) const {
+                            int restarts, Eigen::VectorXd& q, double time_limit,
+                            std::vector<Eigen::VectorXd>* starts) const {
   const Impl& m = *impl_;
   m.checkJoints(seed, "seed");
-  q = seed.cwiseMax(m.lower).cwiseMin(m.upper);
-  if (m.descend(target, q)) return true;
-  std::mt19937 rng(m.options.seed);
-  std::uniform_real_distribution<double> unit(0.0, 1.0);
-  for (int r = 0; r < restarts; ++r) {
-    if (r == 0) {
-      q = m.options.rest_posture;
-    } else {
-      for (Eigen::Index j = 0; j < q.size(); ++j) {
-        q[j] = m.lower[j] + unit(rng) * (m.upper[j] - m.lower[j]);
-      }
-    }
-    if (m.descend(target, q)) return true;
-  }
-  return false;
+  return m.search(target, seed, restarts, effectiveLimit(time_limit, m.options), q, starts).solved;
 }
 
-Eigen::VectorXd PandaKinematics::inverse(const Eigen::MatrixXd& pose,
-                                         const Eigen::VectorXd& seed) const {
+Eigen::VectorXd PandaKinematics::inverse(const Eigen::MatrixXd& pose, const Eigen::VectorXd& seed,
+                                         double time_limit) const {
+  const Impl& m = *impl_;
   if (pose.rows() != 4 || pose.cols() != 4 || !pose.allFinite()) {
     throw std::invalid_argument("pose must be a finite 4x4 homogeneous transform, got " +
                                 std::to_string(pose.rows()) + "x" + std::to_string(pose.cols()));
@@ -338,14 +388,21 @@ Eigen::VectorXd PandaKinematics::inverse(const Eigen::MatrixXd& pose,
     throw std::invalid_argument(
         fmt("pose rotation is not a rotation matrix (|R^T R - I| = %.2e)", ortho));
   }
+  const double limit = effectiveLimit(time_limit, m.options);
+  m.checkJoints(seed, "seed");
   Eigen::Isometry3d target = Eigen::Isometry3d::Identity();
   target.linear() = r;
   target.translation() = pose.topRightCorner<3, 1>();
   Eigen::VectorXd q;
-  if (!solve(target, seed, impl_->options.restarts, q)) {
+  const SolveOutcome outcome = m.search(target, seed, m.options.restarts, limit, q);
+  if (!outcome.solved) {
+    const std::string restarts = std::to_string(m.options.restarts) + " restarts";
+    const std::string cause = outcome.timed_out
+                                  ? fmt(": the time limit of %g ms ran out after ", limit * 1e3) +
+                                        std::to_string(outcome.restarts_tried) + " of " + restarts
+                                  : " after " + restarts;
     throw std::invalid_argument("pose at " + position(target.translation()) +
-                                " is unreachable: no IK solution within joint limits after " +
-                                std::to_string(impl_->options.restarts) + " restarts");
+                                " is unreachable: no IK solution within joint limits" + cause);
   }
   return q;
 }

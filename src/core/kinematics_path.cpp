@@ -98,7 +98,7 @@ CartesianPath PandaKinematics::cartesianPath(const Eigen::VectorXd& q_start,
       target.translation() = p_prev + s * (p_to - p_prev);
       target.linear() = (m == 0 ? q_from.slerp(s, q_path) : q_path).toRotationMatrix();
       Eigen::VectorXd q_new;
-      if (!solve(target, q, 0, q_new) && !solve(target, q, opt.restarts, q_new)) {
+      if (!solve(target, q, opt.restarts, q_new)) {
         throw std::invalid_argument(segmentName(m) + ": the point at " +
                                     position(target.translation()) +
                                     " is unreachable: no IK solution within joint limits");

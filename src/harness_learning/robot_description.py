@@ -88,8 +88,8 @@ class KinematicsConfig:
 
     cartesian_step [m], angular_step [rad], max_joint_step [rad], ik_restarts [-],
     ik_position_tolerance [m],
-    ik_orientation_tolerance [rad], rest_posture_weight [-], rest_posture (7,) [rad]
-    (``robot.ready_pose``).
+    ik_orientation_tolerance [rad], ik_time_limit [s] (wall clock of one IK solve),
+    rest_posture_weight [-], rest_posture (7,) [rad] (``robot.ready_pose``).
     """
 
     cartesian_step: float
@@ -98,6 +98,7 @@ class KinematicsConfig:
     ik_restarts: int
     ik_position_tolerance: float
     ik_orientation_tolerance: float
+    ik_time_limit: float
     rest_posture_weight: float
     rest_posture: tuple[float, ...]
 
@@ -123,6 +124,7 @@ class KinematicsConfig:
             ik_restarts=restarts,
             ik_position_tolerance=_number(kin, "ik_position_tolerance", where, positive=True),
             ik_orientation_tolerance=_number(kin, "ik_orientation_tolerance", where, positive=True),
+            ik_time_limit=_number(kin, "ik_time_limit", where, positive=True),
             rest_posture_weight=weight,
             rest_posture=rest,
         )
@@ -156,6 +158,7 @@ def panda_kinematics(robot_yaml: str | Path | None = None, tip_link: str = "tcp"
         restarts=cfg.ik_restarts,
         position_tolerance=cfg.ik_position_tolerance,
         orientation_tolerance=cfg.ik_orientation_tolerance,
+        time_limit=cfg.ik_time_limit,
         rest_posture_weight=cfg.rest_posture_weight,
         cartesian_step=cfg.cartesian_step,
         angular_step=cfg.angular_step,

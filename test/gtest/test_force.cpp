@@ -1,7 +1,9 @@
 // Force math against hand-computed values (DESIGN §6–9, thesis Table 6.1).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <random>
 #include <stdexcept>
 #include <string>
 
@@ -66,24 +68,72 @@ TEST(Resampling, EqualCountsAreTheIdentity) {
 }
 
 TEST(Resampling, OneExtraSampleIsAveragedIntoTheLastBin) {
+  // N_s = 1001: ⌊j·1001/1000⌋ = j for j < 1000, so only bin 999 holds two samples (999, 1000).
   const Eigen::VectorXd r = hl::resampleForces(ramp(1001), 1000);
   ASSERT_EQ(r.size(), 1000);
   for (int j = 0; j < 999; ++j) EXPECT_EQ(r[j], j);
   EXPECT_DOUBLE_EQ(r[999], (999.0 + 1000.0) / 2.0);
 }
 
-TEST(Resampling, FifteenHundredSamplesPutTheRestInTheLastBin) {
-  // k = 1: bins 0..998 are samples 0..998, the last bin averages samples 999..1499.
+TEST(Resampling, FifteenHundredSamplesAlternateBinsOfOneAndTwo) {
+  // Bin j starts at ⌊1.5·j⌋: even bins hold sample 1.5·j, odd bins 1.5·j ∓ 0.5; every mean is
+  // 1.5·j, the last bin included (samples 1498, 1499), nothing is lumped at the end.
   const Eigen::VectorXd r = hl::resampleForces(ramp(1500), 1000);
-  for (int j = 0; j < 999; ++j) EXPECT_EQ(r[j], j);
-  EXPECT_DOUBLE_EQ(r[999], (999.0 + 1499.0) / 2.0);
+  for (int j = 0; j < 1000; ++j) EXPECT_DOUBLE_EQ(r[j], 1.5 * j) << "bin " << j;
 }
 
-TEST(Resampling, BinsOfKSamplesAreAveraged) {
-  // N_s = 2500, N_r = 1000: k = 2, bins j < 999 average samples 2j, 2j+1; the last 502 samples.
-  const Eigen::VectorXd r = hl::resampleForces(ramp(2500), 1000);
-  for (int j = 0; j < 999; ++j) EXPECT_DOUBLE_EQ(r[j], 2.0 * j + 0.5);
-  EXPECT_DOUBLE_EQ(r[999], (1998.0 + 2499.0) / 2.0);
+TEST(Resampling, TwoThousandNineHundredNinetyNineSamplesGiveBinsOfTwoOrThree) {
+  // N_s = 2999: bin j holds samples ⌊2.999·j⌋ … ⌊2.999·(j+1)⌋ − 1; on a ramp its mean is the
+  // midpoint of its first and last sample. The last bin is samples 2996..2998 (not 1001 of them).
+  const Eigen::VectorXd r = hl::resampleForces(ramp(2999), 1000);
+  for (int j = 0; j < 1000; ++j) {
+    const long first = j * 2999L / 1000, last = (j + 1) * 2999L / 1000 - 1;
+    ASSERT_GE(last - first + 1, 2) << "bin " << j;
+    ASSERT_LE(last - first + 1, 3) << "bin " << j;
+    EXPECT_DOUBLE_EQ(r[j], 0.5 * (first + last)) << "bin " << j;
+  }
+  EXPECT_DOUBLE_EQ(r[999], 2997.0);
+}
+
+namespace {
+
+// Direct computation of DESIGN §7's equal bins: a plain sum over each bin's samples.
+Eigen::VectorXd directBins(const Eigen::VectorXd& f, long n_r) {
+  const long n_s = f.size();
+  Eigen::VectorXd out(n_r);
+  for (long j = 0; j < n_r; ++j) {
+    const long first = static_cast<long>(std::floor(static_cast<double>(j) * n_s / n_r));
+    const long end = static_cast<long>(std::floor(static_cast<double>(j + 1) * n_s / n_r));
+    double total = 0.0;
+    for (long i = first; i < end; ++i) total += f[i];
+    out[j] = total / static_cast<double>(end - first);
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST(Resampling, EqualBinsMatchADirectComputationFromOneThousandToOneHundredThousandSamples) {
+  std::mt19937 rng(18);
+  std::uniform_real_distribution<double> force(0.0, 20.0);
+  for (const long n_s : {1000L, 1001L, 1999L, 2000L, 2300L, 2999L, 3000L, 4321L, 9999L, 10007L,
+                         33333L, 65536L, 99999L, 100000L}) {
+    Eigen::VectorXd f(n_s);
+    for (long i = 0; i < n_s; ++i) f[i] = force(rng);
+    const Eigen::VectorXd r = hl::resampleForces(f, 1000);
+    const Eigen::VectorXd expected = directBins(f, 1000);
+    ASSERT_EQ(r.size(), 1000);
+    for (int j = 0; j < 1000; ++j) {
+      ASSERT_NEAR(r[j], expected[j], 1e-12 * std::max(1.0, std::abs(expected[j])))
+          << "N_s = " << n_s << ", bin " << j;
+    }
+    // On a ramp every bin sits within one sample of its share j/N_r … (j+1)/N_r of the path.
+    const Eigen::VectorXd on_ramp = hl::resampleForces(ramp(static_cast<int>(n_s)), 1000);
+    for (int j = 0; j < 1000; ++j) {
+      const double centre = (j + 0.5) * static_cast<double>(n_s) / 1000.0 - 0.5;
+      ASSERT_LT(std::abs(on_ramp[j] - centre), 1.0) << "N_s = " << n_s << ", bin " << j;
+    }
+  }
 }
 
 TEST(Resampling, FewerSamplesAreInterpolatedLinearly) {

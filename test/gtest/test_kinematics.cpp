@@ -4,12 +4,14 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <fstream>
 #include <random>
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "harness_learning/kinematics.hpp"
 
@@ -139,19 +141,81 @@ TEST(PandaKinematics, InverseRoundTripsRandomReachablePosesFromTheRestPosture) {
   for (int i = 0; i < n; ++i) {
     const Eigen::Matrix4d target = kin().forward(randomJoints(rng));
     try {
-      const Eigen::VectorXd q = kin().inverse(target, ready());
+      // A generous time limit: this checks the solver, not how loaded the machine is.
+      const Eigen::VectorXd q = kin().inverse(target, ready(), 1.0);
       ASSERT_TRUE((q.array() >= kin().lower().array()).all());
       ASSERT_TRUE((q.array() <= kin().upper().array()).all());
       const Eigen::Matrix4d reached = kin().forward(q);
       ASSERT_LT((reached.topRightCorner<3, 1>() - target.topRightCorner<3, 1>()).norm(), 1e-5);
       const Eigen::AngleAxisd err(Eigen::Matrix3d(reached.topLeftCorner<3, 3>().transpose() *
                                                   target.topLeftCorner<3, 3>()));
-      ASSERT_LT(err.angle(), 1e-4);
+      ASSERT_LT(err.angle(), 1e-5);
       ++solved;
     } catch (const std::invalid_argument&) {
     }
   }
   EXPECT_GE(solved, static_cast<int>(std::ceil(0.995 * n)));
+}
+
+TEST(PandaKinematics, DefaultsAreTenMicrometresTenMicroradiansAndFiveMilliseconds) {
+  const harness_learning::KinematicsOptions defaults;
+  EXPECT_EQ(defaults.position_tolerance, 1e-5);
+  EXPECT_EQ(defaults.orientation_tolerance, 1e-5);
+  EXPECT_EQ(defaults.time_limit, 0.005);
+  EXPECT_EQ(kin().options().time_limit, 0.005);
+}
+
+TEST(PandaKinematics, AFailingSolveStopsAtTheTimeLimit) {
+  // So many restarts that, without the limit, an unreachable pose would take tens of seconds.
+  harness_learning::KinematicsOptions options;
+  options.restarts = 1000000;
+  const PandaKinematics k(readUrdf(), "panda_link0", "tcp", options);
+  Eigen::Matrix4d far = k.forward(ready());
+  far(0, 3) = 1.5;
+  for (const double limit : {0.0, 0.02}) {  // 0: the options' 5 ms
+    const auto t0 = std::chrono::steady_clock::now();
+    std::string message;
+    try {
+      k.inverse(far, ready(), limit);
+    } catch (const std::invalid_argument& e) {
+      message = e.what();
+    }
+    const double elapsed =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const std::string expected =
+        limit > 0 ? "time limit of 20 ms ran out" : "time limit of 5 ms ran out";
+    EXPECT_NE(message.find(expected), std::string::npos) << message;
+    EXPECT_NE(message.find("of 1000000 restarts"), std::string::npos) << message;
+    // Generous (a loaded machine may pause the thread); without the limit this takes > 10 s.
+    EXPECT_LT(elapsed, (limit > 0 ? limit : 0.005) + 0.5) << message;
+  }
+}
+
+TEST(PandaKinematics, NoRestartRepeatsADescentAlreadyMade) {
+  Eigen::Matrix4d far = kin().forward(ready());
+  far(0, 3) = 1.5;  // unreachable: every restart is used
+  const auto distinct = [](const std::vector<Eigen::VectorXd>& starts) {
+    for (size_t a = 0; a < starts.size(); ++a) {
+      for (size_t b = a + 1; b < starts.size(); ++b) {
+        if ((starts[a] - starts[b]).cwiseAbs().maxCoeff() < 1e-6) return false;
+      }
+    }
+    return true;
+  };
+  Eigen::VectorXd q;
+  std::vector<Eigen::VectorXd> starts;
+  // The seed is the rest posture (the ready pose): the first restart is a random one.
+  EXPECT_FALSE(kin().solve(Eigen::Isometry3d(far), ready(), 5, q, 1.0, &starts));
+  ASSERT_EQ(starts.size(), 6u);
+  EXPECT_TRUE(starts[0].isApprox(ready()));
+  EXPECT_TRUE(distinct(starts));
+  // Another seed: the rest posture is the first restart, then random ones.
+  const Eigen::VectorXd other = (ready().array() + 0.3).matrix();
+  EXPECT_FALSE(kin().solve(Eigen::Isometry3d(far), other, 5, q, 1.0, &starts));
+  ASSERT_EQ(starts.size(), 6u);
+  EXPECT_TRUE(starts[0].isApprox(other.cwiseMax(kin().lower()).cwiseMin(kin().upper())));
+  EXPECT_TRUE(starts[1].isApprox(kin().options().rest_posture));
+  EXPECT_TRUE(distinct(starts));
 }
 
 TEST(PandaKinematics, InverseOfAnUnreachablePoseNamesIt) {

@@ -21,9 +21,9 @@ def ref_resample(forces: np.ndarray, n_r: int) -> np.ndarray:
     n_s = len(forces)
     if n_s < n_r:
         return np.interp(np.linspace(0.0, n_s - 1.0, n_r), np.arange(n_s), forces)
-    k = n_s // n_r
-    head = forces[: (n_r - 1) * k].reshape(n_r - 1, k).mean(axis=1)
-    return np.append(head, forces[(n_r - 1) * k :].mean())
+    # DESIGN §7's equal bins: bin j averages samples floor(j·N_s/N_r) … floor((j+1)·N_s/N_r) − 1.
+    edges = [int(np.floor(j * n_s / n_r)) for j in range(n_r + 1)]
+    return np.array([float(np.mean(forces[edges[j] : edges[j + 1]])) for j in range(n_r)])
 
 
 def ref_penalties(forces: np.ndarray, kind: str) -> np.ndarray:
@@ -86,6 +86,35 @@ def test_resample_matches_numpy(rng, n_s, n_r) -> None:
     r = core.resample_forces(f, n_r)
     assert r.shape == (n_r,)
     np.testing.assert_allclose(r, ref_resample(f, n_r), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "n_s", [1000, 1001, 1500, 2300, 2999, 3000, 4321, 10_007, 33_333, 65_536, 99_999, 100_000]
+)
+def test_resample_uses_equal_bins_from_1000_to_100000_samples(rng, n_s) -> None:
+    f = rng.uniform(0.0, 20.0, size=n_s)
+    r = core.resample_forces(f, 1000)
+    np.testing.assert_allclose(r, ref_resample(f, 1000), rtol=1e-12, atol=1e-12)
+    # Bin sizes differ by at most one sample, so on a ramp every value sits within one sample
+    # of the centre of its 1/N_r share of the path — the last bin too (no lumping at the end).
+    ramp = core.resample_forces(np.arange(n_s, dtype=float), 1000)
+    centres = (np.arange(1000) + 0.5) * n_s / 1000 - 0.5
+    assert np.abs(ramp - centres).max() < 1.0
+
+
+def test_resample_of_2999_samples_keeps_the_press_out_of_one_bin() -> None:
+    # The earlier rule averaged samples 1998..2998 (a third of the path) into the last value.
+    f = np.zeros(2999)
+    f[2000:2600] = 10.0  # a press in the last third of the path
+    r = core.resample_forces(f, 1000)
+    assert r[-1] == 0.0
+    assert np.count_nonzero(r == 10.0) >= 199
+    assert r.mean() == pytest.approx(f.mean(), rel=2e-3)
+
+
+def test_resample_of_n_r_samples_is_the_identity(rng) -> None:
+    f = rng.uniform(0.0, 20.0, size=1000)
+    np.testing.assert_array_equal(core.resample_forces(f, 1000), f)
 
 
 def test_resample_default_is_1000_values_and_keeps_the_mean_of_equal_bins(rng) -> None:

@@ -6,6 +6,7 @@ offsets of config/robot.yaml. Units: metres, radians, seconds; frames in panda_l
 
 from __future__ import annotations
 
+import time
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -114,6 +115,27 @@ def test_kinematics_config_reads_the_yaml() -> None:
     cfg = KinematicsConfig.from_yaml()
     assert cfg.cartesian_step == 0.005 and cfg.ik_restarts >= 0
     assert np.allclose(cfg.rest_posture, READY)
+    assert cfg.ik_position_tolerance == 1e-5 and cfg.ik_orientation_tolerance == 1e-5
+    assert cfg.ik_time_limit == 0.005
+
+
+def test_ik_time_limit_is_read_from_robot_yaml_and_checked(tmp_path) -> None:
+    data = yaml.safe_load(DEFAULT_ROBOT_YAML.read_text())
+    data["kinematics"]["ik_time_limit"] = 0.02
+    custom = tmp_path / "robot.yaml"
+    custom.write_text(yaml.safe_dump(data))
+    assert panda_kinematics(custom).time_limit == 0.02
+    data["kinematics"]["ik_time_limit"] = 0.0
+    custom.write_text(yaml.safe_dump(data))
+    with pytest.raises(ValueError, match=r"kinematics\.ik_time_limit must be > 0, got 0\.0"):
+        KinematicsConfig.from_yaml(custom)
+    with pytest.raises(ValueError, match=r"time_limit must be > 0, got -1"):
+        core.PandaKinematics(urdf_xml(), time_limit=-1.0)
+
+
+def test_binding_defaults_are_1e5_m_1e5_rad_and_5_ms() -> None:
+    assert core.PandaKinematics(urdf_xml()).time_limit == 0.005
+    assert panda_kinematics().time_limit == 0.005
 
 
 @pytest.mark.parametrize("q", [np.zeros(7), READY], ids=["zero", "ready"])
@@ -146,15 +168,14 @@ def test_inverse_round_trips_random_reachable_poses_within_limits(kin) -> None:
     n, solved = 1000, 0
     for q_true in random_joints(kin, rng, n):
         target = kin.forward(q_true)
-        try:
-            q = kin.inverse(target, READY)
+        try:  # a generous time limit: this checks the solver, not the machine's load
+            q = kin.inverse(target, READY, time_limit=1.0)
         except ValueError:
             continue
         assert np.all(q >= kin.lower) and np.all(q <= kin.upper)
         reached = kin.forward(q)
         assert np.linalg.norm(reached[:3, 3] - target[:3, 3]) < 1e-5
-        cos = (np.trace(reached[:3, :3].T @ target[:3, :3]) - 1.0) / 2.0
-        assert np.arccos(np.clip(cos, -1.0, 1.0)) < 1e-4 + 1e-7
+        assert rotation_angle(reached, target) < 1e-5
         solved += 1
     assert solved >= 0.995 * n
 
@@ -165,6 +186,30 @@ def test_inverse_is_deterministic_and_keeps_a_close_seed(kin) -> None:
     first = kin.inverse(target, READY)
     assert np.array_equal(first, kin.inverse(target, READY))
     assert np.abs(kin.inverse(target, q_true + 0.001) - q_true).max() < 0.02
+
+
+def rotation_angle(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle [rad] of the rotation between the rotation parts of two 4x4 poses."""
+    r = a[:3, :3].T @ b[:3, :3]
+    # atan2 of |axis·sin| and cos keeps the precision near 0 that arccos of the trace loses.
+    sin = 0.5 * np.linalg.norm([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    return float(np.arctan2(sin, (np.trace(r) - 1.0) / 2.0))
+
+
+def test_a_failing_inverse_stops_at_its_time_limit() -> None:
+    # Without the limit, a million restarts on an unreachable pose take minutes.
+    kin = core.PandaKinematics(urdf_xml(), restarts=1_000_000)
+    far = kin.forward(READY)
+    far[:3, 3] = [1.4, -0.1, 0.05]
+    for time_limit, shown in ((None, "5 ms"), (0.02, "20 ms")):
+        t0 = time.perf_counter()
+        with pytest.raises(ValueError, match=rf"the time limit of {shown} ran out after \d+ of "
+                                             r"1000000 restarts"):
+            kin.inverse(far, READY, time_limit=time_limit)
+        # Generous: a loaded machine may pause the thread between the solver's clock checks.
+        assert time.perf_counter() - t0 < (time_limit or 0.005) + 0.5
+    with pytest.raises(ValueError, match=r"time_limit must be > 0 s, got -0\.5"):
+        kin.inverse(far, READY, time_limit=-0.5)
 
 
 def test_inverse_of_an_unreachable_pose_names_it(kin) -> None:

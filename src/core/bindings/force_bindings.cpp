@@ -144,9 +144,9 @@ d_sc [m] > 0. Returns (3,) or (N, 3) float64.)");
   m.def("resample_forces", &resampleForcesPy, py::arg("forces"), py::arg("n_r") = 1000,
         R"(Resamples N_s force samples [N] to n_r values [N] (DESIGN §7).
 
-N_s >= n_r: k = N_s // n_r; values 0..n_r-2 are means of k consecutive samples, the last
-one the mean of all remaining samples. 0 < N_s < n_r: linear interpolation over the same
-time span. Raises ValueError for N_s = 0, n_r <= 0 or a non-finite sample.)");
+N_s >= n_r: equal bins; value j is the mean of samples floor(j*N_s/n_r) ..
+floor((j+1)*N_s/n_r) - 1, so bin sizes differ by at most one sample and each bin covers
+1/n_r of the path. 0 < N_s < n_r: linear interpolation over the same time span. Raises ValueError for N_s = 0, n_r <= 0 or a non-finite sample.)");
   m.def("penalties", &penaltiesPy, py::arg("forces"), py::arg("kind"),
         R"(Per-sample penalties f(F_i) of a score function (DESIGN §8), (N,) float64.
 

@@ -30,7 +30,8 @@ harness_learning.robot_description.panda_kinematics() to read them from the file
                        const std::string& tip_link, std::optional<Eigen::VectorXd> rest_posture,
                        int restarts, double position_tolerance, double orientation_tolerance,
                        double rest_posture_weight, double cartesian_step, double angular_step,
-                       double max_joint_step, int max_iterations, unsigned int seed) {
+                       double max_joint_step, int max_iterations, unsigned int seed,
+                       double time_limit) {
              KinematicsOptions o;
              if (rest_posture) o.rest_posture = *rest_posture;
              o.restarts = restarts;
@@ -42,18 +43,22 @@ harness_learning.robot_description.panda_kinematics() to read them from the file
              o.max_joint_step = max_joint_step;
              o.max_iterations = max_iterations;
              o.seed = seed;
+             o.time_limit = time_limit;
              return PandaKinematics(urdf_xml, base_link, tip_link, o);
            }),
            py::arg("urdf_xml"), py::arg("base_link") = "panda_link0", py::arg("tip_link") = "tcp",
            py::kw_only(), py::arg("rest_posture") = py::none(), py::arg("restarts") = 20,
-           py::arg("position_tolerance") = 1e-5, py::arg("orientation_tolerance") = 1e-4,
+           py::arg("position_tolerance") = 1e-5, py::arg("orientation_tolerance") = 1e-5,
            py::arg("rest_posture_weight") = 0.1, py::arg("cartesian_step") = 0.005,
            py::arg("angular_step") = 0.05, py::arg("max_joint_step") = 0.10,
-           py::arg("max_iterations") = 100, py::arg("seed") = 0,
+           py::arg("max_iterations") = 100, py::arg("seed") = 0, py::arg("time_limit") = 0.005,
            "rest_posture (7,) [rad] (default: the ready pose), restarts: random IK restarts, "
            "tolerances [m] and [rad], rest_posture_weight: null-space pull, cartesian_step [m], "
            "angular_step [rad], max_joint_step [rad], max_iterations per IK attempt, seed of the "
-           "restart RNG.")
+           "restart RNG, time_limit [s] of one IK solve (wall clock).")
+      .def_property_readonly(
+          "time_limit", [](const PandaKinematics& k) { return k.options().time_limit; },
+          "default time limit [s] of one inverse() solve")
       .def_property_readonly("joint_names", &PandaKinematics::jointNames)
       .def_property_readonly("lower", &PandaKinematics::lower, "(7,) lower joint limits [rad]")
       .def_property_readonly("upper", &PandaKinematics::upper, "(7,) upper joint limits [rad]")
@@ -69,9 +74,21 @@ harness_learning.robot_description.panda_kinematics() to read them from the file
            "(4, 4) pose of link_name (e.g. panda_link8, ft_sensor, fingers) in the base frame.")
       .def("jacobian", &PandaKinematics::jacobian, py::arg("q"),
            "(6, 7) tip Jacobian in the base frame: rows vx, vy, vz [m/s], wx, wy, wz [rad/s].")
-      .def("inverse", &PandaKinematics::inverse, py::arg("T"), py::arg("seed"),
-           "(7,) joints within limits putting the tip at T (4, 4, base frame), searched from "
-           "seed (7,) then random restarts; ValueError naming the pose when unreachable.")
+      .def(
+          "inverse",
+          [](const PandaKinematics& k, const Eigen::MatrixXd& pose, const Eigen::VectorXd& seed,
+             std::optional<double> time_limit) {
+            if (time_limit && !(*time_limit > 0.0)) {
+              throw py::value_error("time_limit must be > 0 s, got " + std::to_string(*time_limit));
+            }
+            py::gil_scoped_release release;
+            return k.inverse(pose, seed, time_limit.value_or(0.0));
+          },
+          py::arg("T"), py::arg("seed"), py::arg("time_limit") = py::none(),
+          "(7,) joints within limits putting the tip at T (4, 4, base frame), searched from "
+          "seed (7,), then the rest posture (unless it is the seed) and random restarts, for at "
+          "most time_limit [s] (default: the constructor's, 5 ms); ValueError naming the pose "
+          "and the cause (restarts spent or time limit) when no solution is found.")
       .def(
           "cartesian_path",
           [](const PandaKinematics& k, const Eigen::VectorXd& q_start,

@@ -46,9 +46,9 @@ void contactForces(const Eigen::Ref<const WrenchArray>& wrenches, double d_sc,
                    Eigen::Ref<Eigen::VectorXd> out);
 Eigen::VectorXd contactForces(const Eigen::Ref<const WrenchArray>& wrenches, double d_sc);
 
-/// Resamples N_s force samples [N] to `out.size()` = N_r values (DESIGN §7). N_s ≥ N_r: with
-/// k = ⌊N_s/N_r⌋, values 0…N_r−2 are the means of k consecutive samples and the last one the
-/// mean of all remaining samples; 0 < N_s < N_r: linear interpolation over the same time span.
+/// Resamples N_s force samples [N] to `out.size()` = N_r values (DESIGN §7). N_s ≥ N_r: equal
+/// bins, value j is the mean of samples ⌊j·N_s/N_r⌋ … ⌊(j+1)·N_s/N_r⌋ − 1 (bin sizes differ by
+/// at most one sample); 0 < N_s < N_r: linear interpolation over the same time span.
 /// Single pass, no allocation. Throws on N_s = 0, N_r = 0 or a non-finite sample.
 void resampleForces(const Eigen::Ref<const Eigen::VectorXd>& forces,
                     Eigen::Ref<Eigen::VectorXd> out);

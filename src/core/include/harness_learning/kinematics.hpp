@@ -18,7 +18,8 @@ struct KinematicsOptions {
   Eigen::VectorXd rest_posture;         ///< [rad] (n,); empty: the Panda ready pose (or mid-range)
   int restarts = 20;                    ///< random restarts before a pose is declared unreachable
   double position_tolerance = 1e-5;     ///< [m] IK converged when |p error| is below this
-  double orientation_tolerance = 1e-4;  ///< [rad] ... and the rotation error angle below this
+  double orientation_tolerance = 1e-5;  ///< [rad] ... and the rotation error angle below this
+  double time_limit = 0.005;            ///< [s] wall-clock budget of one IK solve (seed + restarts)
   double rest_posture_weight = 0.1;     ///< [-] null-space pull toward rest_posture (0 = none)
   double cartesian_step = 0.005;        ///< [m] spacing of interpolated points along a segment
   double angular_step = 0.05;           ///< [rad] largest orientation change between points
@@ -62,12 +63,19 @@ class PandaKinematics {
   /// Geometric Jacobian (6, n) of the tip: rows vx, vy, vz, wx, wy, wz in the base frame.
   Eigen::MatrixXd jacobian(const Eigen::VectorXd& q) const;
 
-  /// Joints within limits that put the tip at `pose` (4x4), starting from `seed` (n,) [rad].
-  /// @throws std::invalid_argument naming the pose when no solution is found.
-  Eigen::VectorXd inverse(const Eigen::MatrixXd& pose, const Eigen::VectorXd& seed) const;
-  /// As inverse() but without throwing: returns false when no solution is found.
+  /// Joints within limits that put the tip at `pose` (4x4), starting from `seed` (n,) [rad],
+  /// then from the rest posture (unless it is the seed) and random joints, until a solution is
+  /// found, the restarts are spent or `time_limit` [s] has passed (<= 0: the options' value).
+  /// A failing solve returns within the time limit plus one LM iteration (a few microseconds).
+  /// @throws std::invalid_argument naming the pose and the cause when no solution is found.
+  Eigen::VectorXd inverse(const Eigen::MatrixXd& pose, const Eigen::VectorXd& seed,
+                          double time_limit = 0.0) const;
+  /// As inverse() but without throwing: returns false when no solution is found. Every
+  /// descent starts from a different joint vector (none is repeated); `starts`, when given,
+  /// receives those start vectors in order.
   bool solve(const Eigen::Isometry3d& target, const Eigen::VectorXd& seed, int restarts,
-             Eigen::VectorXd& q) const;
+             Eigen::VectorXd& q, double time_limit = 0.0,
+             std::vector<Eigen::VectorXd>* starts = nullptr) const;
 
   /// Straight segments FK(q_start) -> positions.row(0) -> ... at `step` [m] spacing; the
   /// orientation (quaternion x, y, z, w) is slerped from the start along the first segment and
