@@ -8,8 +8,10 @@ import numpy as np
 from test_learners import INITIAL, fixed_score_result, synthetic_result
 
 from harness_learning.learners import LearnerConfig, from_state, make_learner
+from harness_learning.learners.box import BoxSpace
 
 FREE = [i for i in INITIAL.mutable_indices if INITIAL.waypoints[i].bound > 0.0]
+assert FREE == list(BoxSpace(INITIAL).free)
 
 
 def moved_initial(seed: int = 7, share: float = 0.6):

@@ -11,12 +11,14 @@ from collections.abc import Mapping
 from typing import Any
 
 from harness_learning.learners.base import Learner, LearnerResult, TrialResult
+from harness_learning.learners.bo import TrustRegionLearner
 from harness_learning.learners.config import LearnerConfig, load_learner_config
 from harness_learning.learners.ga import GeneticLearner
 from harness_learning.path import Path
 
 __all__ = [
     "GeneticLearner", "Learner", "LearnerConfig", "LearnerResult", "TrialResult",
+    "TrustRegionLearner",
     "from_state", "load_learner_config", "make_learner",
 ]
 
@@ -26,6 +28,7 @@ def _kinds() -> dict[str, type[Learner]]:
     from harness_learning.learners.cmaes import CmaesLearner
 
     kinds["cmaes"] = CmaesLearner
+    kinds["bo"] = TrustRegionLearner
     return kinds
 
 

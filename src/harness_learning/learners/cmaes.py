@@ -31,6 +31,7 @@ import numpy as np
 
 from harness_learning import scoring
 from harness_learning.learners.base import Learner, LearnerResult, TrialResult
+from harness_learning.learners.box import BoxSpace
 from harness_learning.learners.config import LearnerConfig
 from harness_learning.path import Path
 
@@ -49,13 +50,8 @@ class CmaesLearner(Learner):
                  *, _restore: Mapping[str, Any] | None = None) -> None:
         self.config = config or LearnerConfig(kind="cmaes")
         self.initial_path = initial_path
-        self._free = [i for i in initial_path.mutable_indices
-                      if initial_path.waypoints[i].bound > 0.0]
-        if not self._free:
-            raise ValueError(f"path {initial_path.name!r} has no mutable waypoint with a "
-                             f"bound > 0 to learn")
-        bounds = np.array([initial_path.waypoints[i].bound for i in self._free])
-        self._sigma0 = self.config.step / float(bounds.mean())
+        self.space = BoxSpace(initial_path)
+        self._sigma0 = self.config.step / float(self.space.bounds.mean())
         if _restore is not None:
             self._load(_restore)
             return
@@ -71,7 +67,7 @@ class CmaesLearner(Learner):
             self._random_state = _np_state_to_json(np.random.get_state())
         finally:
             np.random.set_state(np_state)
-        self._es = self._strategy(self._z(initial_path), self._sigma)
+        self._es = self._strategy(self.space.z(initial_path), self._sigma)
         self._new_generation()
 
     def _strategy(self, x0: np.ndarray, sigma: float) -> cma.CMAEvolutionStrategy:
@@ -83,12 +79,6 @@ class CmaesLearner(Learner):
              "verbose": -9, "randn": np.random.RandomState(seed - 1).randn, "verb_log": 0,
              "verb_disp": 0}))
 
-    def _z(self, path: Path) -> np.ndarray:
-        """(3·n_free,) the free waypoints of ``path`` in box coordinates, clipped to [−1, 1]."""
-        z = [(np.asarray(path.waypoints[i].position) - np.asarray(path.waypoints[i].centre))
-             / path.waypoints[i].bound for i in self._free]
-        return np.clip(np.concatenate(z), -1.0, 1.0)
-
     def _restart(self, reason: str) -> None:
         """Log ``reason`` and restart pycma around the best known path with a smaller sigma."""
         self._sigma = max(self._sigma * RESTART_SIGMA_FACTOR,
@@ -99,16 +89,7 @@ class CmaesLearner(Learner):
                               "from": "best" if self._best is not None else "initial"})
         LOG.warning("cmaes: %s; restarting from the %s path with sigma %.4g (box units)",
                     reason, self.restarts[-1]["from"], self._sigma)
-        self._es = self._strategy(self._z(centre), self._sigma)
-
-    def _path(self, z: np.ndarray) -> Path:
-        path = self.initial_path
-        for k, i in enumerate(self._free):
-            wp = self.initial_path.waypoints[i]
-            pos = np.clip(np.asarray(wp.centre) + wp.bound * z[3 * k: 3 * k + 3],
-                          wp.lower, wp.upper)
-            path = path.moved(i, pos)
-        return path
+        self._es = self._strategy(self.space.z(centre), self._sigma)
 
     def _with_own_random(self, fn: Any) -> Any:
         """Call fn() with numpy's global random state set to this learner's."""
@@ -124,7 +105,7 @@ class CmaesLearner(Learner):
     def _new_generation(self) -> None:
         self._solutions = [np.asarray(x, dtype=float)
                            for x in self._with_own_random(self._es.ask)]
-        self._candidates = [self._path(x) for x in self._solutions]
+        self._candidates = [self.space.path(x) for x in self._solutions]
         self._scores: list[float | None] = [None] * len(self._candidates)
         self._messages: list[str] = [""] * len(self._candidates)
 
@@ -216,7 +197,7 @@ class CmaesLearner(Learner):
         self.restarts = [dict(r) for r in s.get("restarts", [])]
         self._sigma = float(s.get("sigma", self._sigma0))
         self._solutions = [np.asarray(x, dtype=float) for x in s["solutions"]]
-        self._candidates = [self._path(x) for x in self._solutions]
+        self._candidates = [self.space.path(x) for x in self._solutions]
         self._scores = [None if v is None else float(v) for v in s["scores"]]
         self._messages = [str(m) for m in s.get("messages", [""] * len(self._scores))]
 

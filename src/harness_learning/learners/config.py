@@ -12,16 +12,25 @@ import yaml
 
 from harness_learning.scoring import check_kind
 
-LEARNER_KINDS = ("ga", "cmaes")
+LEARNER_KINDS = ("ga", "cmaes", "bo")
+_QUOTE = 200  # characters of a bad value quoted in an error
+
+
+def _q(v: Any) -> str:
+    """repr(v), at most _QUOTE characters."""
+    r = repr(v)
+    return r if len(r) <= _QUOTE else r[: _QUOTE - 3] + "..."
 
 
 @dataclass(frozen=True)
 class LearnerConfig:
-    """kind: "ga" or "cmaes"; population: paths per generation; elite: best paths kept and
-    re-executed (ga); step [m]: largest change of one coordinate per mutation (ga) or initial
-    sigma (cmaes); score_kind: DESIGN §8 name; saturation_epsilon (relative) and
-    saturation_generations (G): stop when the best mean score improves less than ε·|S| over G
-    generations; budget: largest number of trials; seed: of the random source."""
+    """kind: "ga", "cmaes" or "bo"; population: paths per generation (ga, cmaes); elite: best
+    paths kept and re-executed (ga); step [m]: largest change of one coordinate per mutation
+    (ga), initial sigma (cmaes) or initial half-side of the trust region (bo); batch: paths
+    per generation (bo), of which at most ``reruns`` re-run the best paths; score_kind:
+    DESIGN §8 name; saturation_epsilon (relative) and saturation_generations (G): stop when
+    the best mean score improves less than ε·|S| over G generations; budget: largest number
+    of trials; seed: of the random source."""
 
     kind: str = "ga"
     population: int = 8
@@ -32,15 +41,18 @@ class LearnerConfig:
     saturation_generations: int = 8
     budget: int = 240
     seed: int = 0
+    batch: int = 4
+    reruns: int = 1
 
     def __post_init__(self) -> None:
         if self.kind not in LEARNER_KINDS:
-            raise ValueError(f"learner kind {self.kind!r} unknown "
+            raise ValueError(f"learner kind {_q(self.kind)} unknown "
                              f"(known: {', '.join(LEARNER_KINDS)})")
-        for name in ("population", "elite", "saturation_generations", "budget", "seed"):
+        for name in ("population", "elite", "saturation_generations", "budget", "seed", "batch",
+                     "reruns"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int):
-                raise ValueError(f"learner {name} must be an integer, got {v!r}")
+                raise ValueError(f"learner {name} must be an integer, got {_q(v)}")
         if self.population < 2:
             raise ValueError(f"learner population must be >= 2, got {self.population}")
         if not 1 <= self.elite < self.population:
@@ -51,10 +63,15 @@ class LearnerConfig:
                              f"got {self.saturation_generations}")
         if self.budget < 1:
             raise ValueError(f"learner budget must be >= 1 trial, got {self.budget}")
+        if self.batch < 2:
+            raise ValueError(f"learner batch must be >= 2, got {self.batch}")
+        if not 1 <= self.reruns < self.batch:
+            raise ValueError(f"learner reruns must be in 1..batch-1 ({self.batch - 1}), "
+                             f"got {self.reruns}")
         for name in ("step", "saturation_epsilon"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise ValueError(f"learner {name} must be a finite number, got {v!r}")
+                raise ValueError(f"learner {name} must be a finite number, got {_q(v)}")
         if self.step <= 0.0:
             raise ValueError(f"learner step must be > 0 m, got {self.step}")
         if self.saturation_epsilon < 0.0:
@@ -69,10 +86,11 @@ class LearnerConfig:
     def from_dict(cls, d: Mapping[str, Any], source: str = "learner config") -> LearnerConfig:
         known = [f.name for f in fields(cls)]
         if not isinstance(d, Mapping):
-            raise ValueError(f"{source}: expected a mapping, got {d!r}")
+            raise ValueError(f"{source}: expected a mapping, got {_q(d)}")
         unknown = [k for k in d if k not in known]
         if unknown:
-            raise ValueError(f"{source}: unknown key {unknown[0]!r} (known: {', '.join(known)})")
+            raise ValueError(f"{source}: unknown key {_q(unknown[0])} "
+                             f"(known: {', '.join(known)})")
         try:
             return cls(**dict(d))
         except ValueError as e:
@@ -84,6 +102,6 @@ def load_learner_config(filename: str | FsPath, **overrides: Any) -> LearnerConf
     with FsPath(filename).open() as f:
         data = yaml.safe_load(f) or {}
     if not isinstance(data, Mapping):
-        raise ValueError(f"{filename}: expected a mapping, got {data!r}")
+        raise ValueError(f"{filename}: expected a mapping, got {_q(data)}")
     data = {**data, **{k: v for k, v in overrides.items() if v is not None}}
     return LearnerConfig.from_dict(data, source=str(filename))
