@@ -142,7 +142,7 @@ def test_nothing_succeeds_then_children_of_the_initial_path():
     assert all(len(differing_points(c, INITIAL)) == 1 for c in gen1[1:])
 
 
-@pytest.mark.parametrize("kind", ["ga", "cmaes"])
+@pytest.mark.parametrize("kind", ["ga", "cmaes", "bo", "random"])
 def test_save_and_restore_reproduces_the_next_ask_exactly(kind):
     config = LearnerConfig(kind=kind, seed=5, score_kind="variance")
     a = make_learner(INITIAL, config)
@@ -158,6 +158,20 @@ def test_save_and_restore_reproduces_the_next_ask_exactly(kind):
         assert pa == pb
     assert a.result == b.result
     assert a.state() == b.state() or kind == "cmaes"  # pycma's pickle holds timings
+
+
+def test_random_search_draws_in_the_boxes_independently_of_the_results():
+    a = make_learner(INITIAL, LearnerConfig(kind="random", seed=9))
+    b = make_learner(INITIAL, LearnerConfig(kind="random", seed=9))
+    lower = np.array([wp.lower for wp in INITIAL.waypoints])
+    upper = np.array([wp.upper for wp in INITIAL.waypoints])
+    for _ in range(3):
+        pa = run_generation(a)
+        pb = run_generation(b, ok=False)
+        assert pa == pb
+        for p in pa:
+            assert np.all(p.positions >= lower - 1e-12) and np.all(p.positions <= upper + 1e-12)
+    assert a.result.runs == 1 and b.result is None
 
 
 @pytest.mark.parametrize(("kind", "reduction"), [("ga", 0.3), ("cmaes", 0.5)])

@@ -14,11 +14,12 @@ from harness_learning.learners.base import Learner, LearnerResult, TrialResult
 from harness_learning.learners.bo import TrustRegionLearner
 from harness_learning.learners.config import LearnerConfig, load_learner_config
 from harness_learning.learners.ga import GeneticLearner
+from harness_learning.learners.random_search import RandomSearchLearner
 from harness_learning.path import Path
 
 __all__ = [
-    "GeneticLearner", "Learner", "LearnerConfig", "LearnerResult", "TrialResult",
-    "TrustRegionLearner",
+    "GeneticLearner", "Learner", "LearnerConfig", "LearnerResult", "RandomSearchLearner",
+    "TrialResult", "TrustRegionLearner",
     "from_state", "load_learner_config", "make_learner",
 ]
 
@@ -29,6 +30,7 @@ def _kinds() -> dict[str, type[Learner]]:
 
     kinds["cmaes"] = CmaesLearner
     kinds["bo"] = TrustRegionLearner
+    kinds["random"] = RandomSearchLearner
     return kinds
 
 

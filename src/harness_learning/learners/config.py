@@ -12,7 +12,7 @@ import yaml
 
 from harness_learning.scoring import check_kind
 
-LEARNER_KINDS = ("ga", "cmaes", "bo")
+LEARNER_KINDS = ("ga", "cmaes", "bo", "random")
 _QUOTE = 200  # characters of a bad value quoted in an error
 
 
@@ -24,7 +24,8 @@ def _q(v: Any) -> str:
 
 @dataclass(frozen=True)
 class LearnerConfig:
-    """kind: "ga", "cmaes" or "bo"; population: paths per generation (ga, cmaes); elite: best
+    """kind: "ga", "cmaes", "bo" or "random"; population: paths per generation (ga, cmaes,
+    random); elite: best
     paths kept and re-executed (ga); step [m]: largest change of one coordinate per mutation
     (ga), initial sigma (cmaes) or initial half-side of the trust region (bo); batch: paths
     per generation (bo), of which at most ``reruns`` re-run the best paths; score_kind:
