@@ -17,6 +17,11 @@ find_package(ompl REQUIRED)
 find_package(Python3 REQUIRED COMPONENTS Interpreter Development)
 find_package(pybind11 REQUIRED)
 
+# Helpers of this package (cmake/): the pybind11 module, the C++ nodes, the core's gtest.
+include(cmake/HarnessPythonModule.cmake)
+include(cmake/HarnessRosNode.cmake)
+include(cmake/HarnessCoreTests.cmake)
+
 catkin_python_setup()
 
 add_message_files(FILES Waypoint.msg Path.msg)
@@ -45,26 +50,22 @@ target_include_directories(harness_core SYSTEM PRIVATE ${OMPL_INCLUDE_DIRS})
 target_link_libraries(harness_core PUBLIC ${orocos_kdl_LIBRARIES} ${OMPL_LIBRARIES} ${catkin_LIBRARIES})
 set_target_properties(harness_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
-# Python module harness_learning.core, placed next to the generated package in devel.
-add_library(core MODULE
-  src/core/bindings/module.cpp
-  src/core/bindings/force_bindings.cpp
-  src/core/bindings/kinematics_bindings.cpp
-  src/core/bindings/planner_bindings.cpp)
-target_link_libraries(core PRIVATE pybind11::module harness_core)
-pybind11_extension(core)
-set_target_properties(core PROPERTIES
-  LIBRARY_OUTPUT_DIRECTORY ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_PYTHON_DESTINATION})
+# Python module harness_learning.core (cmake/HarnessPythonModule.cmake).
+harness_add_python_module(core
+  SOURCES
+    src/core/bindings/module.cpp
+    src/core/bindings/force_bindings.cpp
+    src/core/bindings/kinematics_bindings.cpp
+    src/core/bindings/planner_bindings.cpp
+  LINK harness_core)
 
-add_executable(contact_force_node src/core/contact_force_node.cpp)
-target_link_libraries(contact_force_node harness_core ${catkin_LIBRARIES})
-add_dependencies(contact_force_node ${catkin_EXPORTED_TARGETS})
+# The C++ ROS node(s), outside the ROS-free core (cmake/HarnessRosNode.cmake).
+harness_add_ros_node(contact_force_node src/ros_nodes/contact_force_node.cpp)
 
-install(TARGETS harness_core contact_force_node
+install(TARGETS harness_core
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
-install(TARGETS core LIBRARY DESTINATION ${CATKIN_PACKAGE_PYTHON_DESTINATION})
 install(DIRECTORY src/core/include/harness_learning/
   DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
 # Python nodes: one line each.
@@ -76,6 +77,7 @@ set(PYTHON_NODES
   nodes/camera_node
   nodes/report
   nodes/supervisor
+  nodes/learn
   nodes/gripper_adapter
   nodes/alignment_node
 )
@@ -86,22 +88,11 @@ install(DIRECTORY config launch urdf rviz DESTINATION ${CATKIN_PACKAGE_SHARE_DES
 
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
-  catkin_add_gtest(test_core
-    test/gtest/main.cpp
-    test/gtest/test_force.cpp
-    test/gtest/test_kinematics.cpp
-    test/gtest/test_planner.cpp)
-  target_link_libraries(test_core harness_core)
-  # The URDF the kinematics gtest loads, generated from urdf/ and config/robot.yaml.
-  add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/panda.urdf
-    COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${CMAKE_CURRENT_SOURCE_DIR}/src
-      ${PYTHON_EXECUTABLE} -m harness_learning.robot_description
-      -o ${CMAKE_CURRENT_BINARY_DIR}/panda.urdf
-    DEPENDS urdf/panda.urdf.in config/robot.yaml src/harness_learning/robot_description.py
-    WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
-  add_custom_target(test_core_urdf DEPENDS ${CMAKE_CURRENT_BINARY_DIR}/panda.urdf)
-  add_dependencies(test_core test_core_urdf)
-  target_compile_definitions(test_core PRIVATE
-    HARNESS_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
-    HARNESS_TEST_URDF="${CMAKE_CURRENT_BINARY_DIR}/panda.urdf")
+  # The core's gtest binary and the URDF it loads (cmake/HarnessCoreTests.cmake).
+  harness_add_core_gtest(test_core
+    SOURCES
+      test/gtest/main.cpp
+      test/gtest/test_force.cpp
+      test/gtest/test_kinematics.cpp
+      test/gtest/test_planner.cpp)
 endif()

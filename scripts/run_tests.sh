@@ -23,7 +23,7 @@ step() {  # step NAME COMMAND...: run one check, record it as a JUnit case.
   fi
 }
 
-cpp_files=$(git ls-files 'src/core/*.cpp' 'src/core/*.hpp' 'test/gtest/*.cpp' 2>/dev/null)
+cpp_files=$(git ls-files 'src/core/*.cpp' 'src/core/*.hpp' 'src/ros_nodes/*.cpp' 'test/gtest/*.cpp' 2>/dev/null)
 step lint-ruff ruff check src nodes test bench scripts
 step lint-clang-format clang-format --dry-run -Werror $cpp_files
 step lint-catkin catkin_lint -W1 --strict --ignore missing_directory "$root"
