@@ -77,7 +77,6 @@ set(PYTHON_NODES
   nodes/camera_node
   nodes/report
   nodes/supervisor
-  nodes/learn
   nodes/gripper_adapter
   nodes/alignment_node
 )
