@@ -23,9 +23,9 @@ from harness_learning.srv import SetBoardPose
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from harness_learning import msg as hl_msg
 from harness_learning import path as hl_path
 from harness_learning.realignment import AlignmentRecord
+from harness_learning.ros import convert
 from harness_learning.rotations import rotation_z
 from harness_learning.sim import load_board_config
 from harness_learning.sim.model import board_centre, clip_top
@@ -100,7 +100,7 @@ class AlignmentRealignTest(unittest.TestCase):
         waypoints = tuple(hl_path.Waypoint(tuple(float(v) for v in p)) for p in positions)
         path = hl_path.Path(waypoints, name=name, frame="panda_link0",
                             orientation=orientation, speed=speed)
-        self.execute.send_goal(ExecutePathGoal(path=hl_path.to_msg(path, hl_msg)))
+        self.execute.send_goal(ExecutePathGoal(path=convert.tool_path_to_msg(path)))
         self.assertTrue(self.execute.wait_for_result(rospy.Duration(120.0)), f"{name} timed out")
         return self.execute.get_result()
 
@@ -114,7 +114,7 @@ class AlignmentRealignTest(unittest.TestCase):
         self._call("grasp")
         rospy.sleep(0.1)
         path = task.initial_path
-        self.execute.send_goal(ExecutePathGoal(path=hl_path.to_msg(path, hl_msg)))
+        self.execute.send_goal(ExecutePathGoal(path=convert.tool_path_to_msg(path)))
         self.assertTrue(self.execute.wait_for_result(rospy.Duration(120.0)))
         run = self.execute.get_result()
         self._call("release")

@@ -9,7 +9,6 @@ import threading
 import unittest
 
 import actionlib
-import harness_learning.msg as msgs
 import numpy as np
 import rospy
 import rostest
@@ -19,7 +18,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from harness_learning import scene
-from harness_learning.path import load_task, to_msg
+from harness_learning.path import load_task
 from harness_learning.ros import convert
 from harness_learning.sim import World
 from harness_learning.transit import TransitConfig, default_robot_yaml
@@ -98,7 +97,7 @@ class MoveToSim(unittest.TestCase):
 
     def test_transits_keep_the_margin_and_the_picture_shows_no_arm_over_a_clip(self):
         path = self.task.initial_path
-        self.run_goal(self.execute, ExecutePathGoal(path=to_msg(path, msgs)))
+        self.run_goal(self.execute, ExecutePathGoal(path=convert.tool_path_to_msg(path)))
         self.assertTrue(self.release().success)
         end = np.asarray(self.task.end)
         _, t0, t1 = self.run_goal(self.move_to, MoveToGoal(named="picture", lift=LIFT))

@@ -11,7 +11,6 @@ import threading
 import unittest
 
 import actionlib
-import harness_learning.msg as msgs
 import numpy as np
 import rospy
 import rostest
@@ -26,6 +25,7 @@ from visualization_msgs.msg import MarkerArray
 
 from harness_learning import path as hl_path
 from harness_learning import vision
+from harness_learning.ros import convert
 from harness_learning.transit import default_robot_yaml
 
 LIFT = 0.05  # [m] rise above the end before the picture move (the supervisor's default)
@@ -83,7 +83,7 @@ class SimLaunch(unittest.TestCase):
         self.assertTrue(response.success, f"{proxy.resolved_name}: {response.message}")
 
     def run_path(self, path: hl_path.Path):
-        self.execute.send_goal(ExecutePathGoal(path=hl_path.to_msg(path, msgs)))
+        self.execute.send_goal(ExecutePathGoal(path=convert.tool_path_to_msg(path)))
         self.assertTrue(self.execute.wait_for_result(rospy.Duration(120.0)), "no result")
         result = self.execute.get_result()
         self.assertEqual(self.execute.get_state(), GoalStatus.SUCCEEDED, result.message)

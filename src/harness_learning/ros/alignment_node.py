@@ -32,7 +32,6 @@ import tf2_ros
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_srvs.srv import Trigger, TriggerResponse
 
-from harness_learning import msg as hl_msg
 from harness_learning import path as hl_path
 from harness_learning.alignment import MarkerNotFoundError, average_poses, detect_marker
 from harness_learning.alignment_config import AlignmentConfig, load_alignment_config
@@ -47,18 +46,6 @@ JOINT_NAMES = [f"panda_joint{i}" for i in range(1, 8)]
 
 class AlignmentError(RuntimeError):
     """A calibrate/realign cycle could not finish; the message says which step failed."""
-
-
-def image_to_bgr(msg: Image) -> np.ndarray:
-    """sensor_msgs/Image (bgr8, rgb8 or mono8) → H×W×3 BGR (or H×W grey) uint8 array."""
-    channels = {"bgr8": 3, "rgb8": 3, "mono8": 1, "8UC1": 1}.get(msg.encoding)
-    if channels is None:
-        raise AlignmentError(f"wrist image encoding {msg.encoding!r} is not bgr8/rgb8/mono8")
-    rows = np.frombuffer(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)
-    image = rows[:, : msg.width * channels].reshape(msg.height, msg.width, channels)
-    if msg.encoding == "rgb8":
-        image = image[:, :, ::-1]
-    return np.ascontiguousarray(image if channels == 3 else image[:, :, 0])
 
 
 class AlignmentNode:
@@ -145,7 +132,7 @@ class AlignmentNode:
         if not self._execute.wait_for_server(rospy.Duration(10.0)):
             raise AlignmentError(f"ExecutePath server {self._execute.action_client.ns} is not "
                                  "available")
-        self._execute.send_goal(ExecutePathGoal(path=hl_path.to_msg(request, hl_msg)))
+        self._execute.send_goal(ExecutePathGoal(path=convert.tool_path_to_msg(request)))
         if not self._execute.wait_for_result(rospy.Duration(60.0)):
             self._execute.cancel_goal()
             raise AlignmentError("the move to the marker-view pose timed out (60 s)")
@@ -189,7 +176,7 @@ class AlignmentNode:
             T_world_camera = (np.asarray(self.kinematics.forward_link(
                 q, self.config.hand_eye.parent_link), dtype=float) @ self.hand_eye)
             try:
-                detection = detect_marker(image_to_bgr(image), k, dist, self.config.marker)
+                detection = detect_marker(convert.image_to_bgr(image), k, dist, self.config.marker)
             except MarkerNotFoundError as error:
                 raise AlignmentError(f"wrist image {i + 1} of {n}: {error}") from error
             poses.append(T_world_camera @ detection.T_camera_marker)

@@ -24,9 +24,9 @@ from dataclasses import fields
 
 import numpy as np
 import rospy
-from cv_bridge import CvBridge, CvBridgeError
 from sensor_msgs.msg import Image
 
+from harness_learning.ros import convert
 from harness_learning.srv import GetMask, GetMaskRequest, GetMaskResponse
 from harness_learning.vision import (
     DEFAULT_CONFIG,
@@ -55,7 +55,6 @@ class CameraNode:
     def __init__(self, config: CameraConfig, image_topic: str = IMAGE_TOPIC) -> None:
         self._config = config
         self._topic = image_topic
-        self._bridge = CvBridge()
         self._frames = threading.Condition()  # guards _latest, _count, _static
         self._latest: Image | None = None
         self._count = 0  # images received so far
@@ -87,13 +86,13 @@ class CameraNode:
             return self._latest, self._count
 
     def _bgr(self, msg: Image) -> np.ndarray:
-        return self._bridge.imgmsg_to_cv2(msg, desired_encoding="bgr8")
+        return convert.image_to_bgr(msg)
 
     def _on_get_mask(self, request: GetMaskRequest) -> GetMaskResponse:
         with self._request_lock:
             try:
                 return self._answer(request)
-            except (CvBridgeError, ValueError, TypeError) as error:
+            except (ValueError, TypeError) as error:
                 rospy.logwarn("camera_node: %s", error)
                 return GetMaskResponse(success=False, message=str(error))
 
@@ -118,7 +117,7 @@ class CameraNode:
             try:
                 self._binarizer = Binarizer(self._bgr(static), self._config.threshold,
                                             self._config.blur_kernel, self._config.blur_sigma)
-            except (CvBridgeError, ValueError, TypeError) as error:
+            except (ValueError, TypeError) as error:
                 with self._frames:  # the next image becomes the static frame
                     self._static = None
                 raise ValueError(f"static frame unusable: {error}") from None
@@ -130,8 +129,7 @@ class CameraNode:
                 f"image on {self._topic} is {frame.shape[1]}x{frame.shape[0]} px but the "
                 f"static frame is {width}x{height} px; request new_static to re-take it")
         mask = self._binarizer.mask(frame)
-        mask_msg = self._bridge.cv2_to_imgmsg(mask, encoding="mono8")
-        mask_msg.header = dynamic.header
+        mask_msg = convert.mask_to_image(mask, dynamic.header)
         self._mask_pub.publish(mask_msg)
         return GetMaskResponse(mask=mask_msg, success=True, message="")
 
