@@ -79,6 +79,7 @@ set(PYTHON_NODES
   nodes/supervisor
   nodes/gripper_adapter
   nodes/alignment_node
+  nodes/board_markers
 )
 if(PYTHON_NODES)
   catkin_install_python(PROGRAMS ${PYTHON_NODES} DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

@@ -60,6 +60,11 @@
     <param name="reset_service" value="/sim_node/reset"/>
   </node>
 
+  <!-- The board for rviz on the robot (sim.launch brings its own, with the cables). -->
+  <node unless="$(arg sim)" pkg="harness_learning" type="board_markers" name="board_markers">
+    <param name="cables_topic" value=""/>
+  </node>
+
   <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz"
         args="-d $(find harness_learning)/rviz/learn.rviz"/>
 </launch>

@@ -22,6 +22,14 @@
     <param name="robot" value="$(arg robot_yaml)"/>
     <param name="tasks_dir" value="$(find harness_learning)/config/tasks"/>
     <param name="max_real_time_factor" value="$(arg max_real_time_factor)"/>
+    <!-- cable shapes for /harness/board at 10 Hz (rendered only while board_markers, i.e. an
+         rviz, subscribes) -->
+    <param name="marker_rate" value="10.0"/>
+  </node>
+
+  <!-- The board for rviz, /harness/board: board.yaml's statics and sim_node's cables. -->
+  <node pkg="harness_learning" type="board_markers" name="board_markers">
+    <param name="board" value="$(arg board)"/>
   </node>
 
   <node pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher">
