@@ -15,7 +15,12 @@ tf2 broadcaster and updated on every calibrate/realign.
 Parameters (private): config (config/alignment.yaml), robot (config/robot.yaml), store_dir
 (directory of alignment.yaml and tasks/), tasks (list of task files), execute_action
 (/learning_server/execute_path), image_topic, camera_info_topic, board_frame (board),
-base_frame (panda_link0).
+base_frame (panda_link0), release_service (/sim_node/release; "" = none).
+
+Before each move to the marker view the fingers are opened through release_service when that
+service exists (the simulation's fingers start closed on a bundle, which the move would drag
+up against the force limit); on the robot, where it does not, the user opens the gripper. A
+failed move says what most likely stopped it.
 """
 
 from __future__ import annotations
@@ -63,6 +68,8 @@ class AlignmentNode:
         self.info_topic = rospy.get_param("~camera_info_topic", "/wrist_camera/camera_info")
         self.base_frame = rospy.get_param("~base_frame", "panda_link0")
         self.board_frame = rospy.get_param("~board_frame", "board")
+        self.release_service = rospy.get_param("~release_service", "/sim_node/release")
+        self._released_by = ""  # the release service called before the last move, if any
         self._busy = threading.Lock()
         self._lock = threading.Lock()
         self._joint_stamps: list[float] = []
@@ -139,7 +146,8 @@ class AlignmentNode:
         result = self._execute.get_result()
         if result is None or not result.success:
             why = "no result" if result is None else result.message
-            raise AlignmentError(f"the move to the marker-view pose failed: {why}")
+            raise AlignmentError(f"the move to the marker-view pose failed: {why}"
+                                 + self._move_failure_cause(why))
         rospy.sleep(view.settle)
 
     def _capture(self) -> tuple[np.ndarray, list[float]]:
@@ -183,8 +191,40 @@ class AlignmentNode:
             errors.append(round(detection.reprojection_error, 4))
         return average_poses(poses), errors
 
+    def _open_fingers(self) -> None:
+        """Calls release_service (std_srvs/Trigger) when it exists; AlignmentError if it fails."""
+        self._released_by = ""
+        if not self.release_service:
+            return
+        try:
+            rospy.wait_for_service(self.release_service, timeout=1.0)
+        except rospy.ROSException:
+            return  # the robot: no such service; the user opens the gripper
+        try:
+            reply = rospy.ServiceProxy(self.release_service, Trigger)()
+        except rospy.ServiceException as error:
+            raise AlignmentError(f"could not open the fingers through {self.release_service}: "
+                                 f"{error}; release the bundle before calibrating") from error
+        if not reply.success:
+            raise AlignmentError(f"could not open the fingers through {self.release_service}: "
+                                 f"{reply.message}; release the bundle before calibrating")
+        self._released_by = self.release_service
+
+    def _move_failure_cause(self, why: str) -> str:
+        """What most likely stopped the view move, for the error message."""
+        if "force" not in why.lower():
+            return ""
+        fingers = (f"the fingers were opened through {self._released_by}, so a bundle may be "
+                   "caught or the arm pressing on the board" if self._released_by else
+                   "the fingers may still hold a cable bundle (no release service "
+                   f"{self.release_service or '(none set)'} to open them)")
+        return (f" — the arm met resistance on its way to the view pose: {fingers}. Open the "
+                "gripper (release the bundle), move the arm clear of the board, then call "
+                "~calibrate (or ~realign) again")
+
     def _cycle(self) -> tuple[np.ndarray, list[float], float]:
         start = rospy.get_time()
+        self._open_fingers()
         self._move_to_view()
         pose, errors = self._capture()
         return pose, errors, rospy.get_time() - start
