@@ -19,8 +19,9 @@ import time
 import numpy as np
 
 from harness_learning import scene
+from harness_learning.robot_config import default_robot_config
 from harness_learning.robot_description import panda_kinematics, urdf_xml
-from harness_learning.transit import TransitConfig, default_robot_yaml, make_planner
+from harness_learning.transit import make_planner
 
 
 def dense_clearance(model, path: np.ndarray, step: float = 0.002) -> float:
@@ -88,7 +89,7 @@ def main() -> None:
     parser.add_argument("--pairs", type=int, default=200)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    config = TransitConfig.from_yaml(default_robot_yaml())
+    config = default_robot_config().planner
     board = scene.load_board_config(scene.default_board_yaml())
     model = scene.collision_model(urdf_xml(), scene.scene_boxes(board))
     planner = make_planner(model, config)

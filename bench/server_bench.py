@@ -22,10 +22,10 @@ from harness_learning import core
 from harness_learning.execution import (
     ForceRecorder,
     PathRequest,
-    ServerConfig,
     plan_path,
     validate_path,
 )
+from harness_learning.robot_config import default_robot_config
 from harness_learning.robot_description import urdf_xml
 from harness_learning.ros import convert
 
@@ -51,7 +51,7 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=20)
     parser.add_argument("--rate", type=float, default=1000.0, help="wrench rate [Hz]")
     args = parser.parse_args()
-    config = ServerConfig.from_yaml(ROOT / "config" / "robot.yaml")
+    config = default_robot_config().server
     kinematics = core.PandaKinematics(urdf_xml(), config.base_frame, config.tip_frame)
 
     # Pick the speed that makes the trajectory last 10 s (joint limits do not bind here).

@@ -12,19 +12,12 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-from harness_learning.execution import QUATERNION_TOLERANCE, GoalError, Plan
+from harness_learning.execution import QUATERNION_TOLERANCE, GoalError, Plan, quote
 from harness_learning.rotations import matrix_to_quaternion, pose_matrix
-
-
-def default_robot_yaml() -> Path:
-    """Path of the package's config/robot.yaml."""
-    return Path(__file__).resolve().parents[2] / "config" / "robot.yaml"
 
 
 def _number(section: dict[str, Any], key: str, where: str, lo: float = 0.0,
@@ -113,11 +106,6 @@ class TransitConfig:
             poses={str(n): _named_pose(str(n), v) for n, v in poses_raw.items()},
         )
 
-    @classmethod
-    def from_yaml(cls, path: str | Path) -> TransitConfig:
-        with open(path, encoding="utf-8") as stream:
-            return cls.from_dict(yaml.safe_load(stream))
-
 
 def make_planner(model: Any, config: TransitConfig) -> Any:
     """core.MotionPlanner on `model` (core.ArmCollisionModel) with the config's settings."""
@@ -172,7 +160,8 @@ def resolve_goal(goal: TransitGoal, config: TransitConfig, kinematics: Any, plan
         raise GoalError(f"move_to.lift = {goal.lift} m must lie in [0, {config.max_lift}] m")
     if goal.named:
         if goal.named not in config.poses:
-            raise GoalError(f"move_to.named = '{goal.named}' is not a pose of config poses: "
+            raise GoalError(f"move_to.named = '{quote(goal.named)}' is not a pose of config "
+                            "poses: "
                             f"{sorted(config.poses)}")
         named = config.poses[goal.named]
         if named.joints is not None:
@@ -181,7 +170,8 @@ def resolve_goal(goal: TransitGoal, config: TransitConfig, kinematics: Any, plan
     elif goal.joints is not None:
         q = np.asarray(goal.joints, dtype=float)
         if q.shape != (7,) or not np.all(np.isfinite(q)):
-            raise GoalError(f"move_to.joints = {q.tolist()}: expected 7 finite values [rad]")
+            raise GoalError(f"move_to.joints = {quote(q.tolist())}: expected 7 finite values "
+                            "[rad]")
         return q
     else:
         pose = np.asarray(goal.pose, dtype=float)

@@ -19,7 +19,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 from harness_learning import scene
 from harness_learning.execution import interpolate_joints
 from harness_learning.ros import convert
-from harness_learning.transit import TransitConfig, make_planner, pose_matrix
+from harness_learning.rotations import pose_matrix
+from harness_learning.transit import TransitConfig, make_planner
 
 
 class MoveTo(unittest.TestCase):

@@ -19,9 +19,10 @@ from std_srvs.srv import Trigger
 
 from harness_learning import scene
 from harness_learning.path import load_task
+from harness_learning.robot_config import DEFAULT_ROBOT_YAML
 from harness_learning.ros import convert
 from harness_learning.sim import World
-from harness_learning.transit import TransitConfig, default_robot_yaml
+from harness_learning.transit import TransitConfig
 
 LIFT = 0.06  # [m] out of the clip before the picture transit
 APPROACH = 0.05  # [m] above the start of spc1
@@ -35,7 +36,7 @@ class MoveToSim(unittest.TestCase):
         cls.names = rospy.get_param("/learning_server/robot/joint_names")
         cls.model = scene.collision_model(rospy.get_param("/robot_description"),
                                           scene.load_scene())
-        cls.task = load_task(default_robot_yaml().parent / "tasks" / "spc1.yaml")
+        cls.task = load_task(DEFAULT_ROBOT_YAML.parent / "tasks" / "spc1.yaml")
         cls.lock = threading.Lock()
         cls.states: list[tuple[float, np.ndarray]] = []
         rospy.Subscriber("/joint_states", JointState, cls._on_joints, queue_size=2000)

@@ -25,8 +25,8 @@ from visualization_msgs.msg import MarkerArray
 
 from harness_learning import path as hl_path
 from harness_learning import vision
+from harness_learning.robot_config import DEFAULT_ROBOT_YAML
 from harness_learning.ros import convert
-from harness_learning.transit import default_robot_yaml
 
 LIFT = 0.05  # [m] rise above the end before the picture move (the supervisor's default)
 MOVE_SPEED = 0.2  # [m/s] of the picture moves
@@ -59,7 +59,7 @@ class SimLaunch(unittest.TestCase):
     @classmethod
     def setUpClass(cls) -> None:
         rospy.init_node("sim_test")
-        cls.task = hl_path.load_task(default_robot_yaml().parent / "tasks" / "spc1.yaml")
+        cls.task = hl_path.load_task(DEFAULT_ROBOT_YAML.parent / "tasks" / "spc1.yaml")
         cls.camera = vision.load_camera_config()
         cls.clock = Stamps("/clock", Clock, clock=True)
         cls.joints = Stamps("/joint_states", JointState)

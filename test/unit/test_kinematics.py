@@ -14,13 +14,13 @@ import pytest
 import yaml
 
 from harness_learning import core
-from harness_learning.robot_description import (
+from harness_learning.robot_config import (
     DEFAULT_ROBOT_YAML,
-    KinematicsConfig,
     ToolConfig,
-    panda_kinematics,
-    urdf_xml,
+    default_robot_config,
+    load_robot_config,
 )
+from harness_learning.robot_description import panda_kinematics, urdf_xml
 
 DH_A = [0.0, 0.0, 0.0, 0.0825, -0.0825, 0.0, 0.088]
 DH_D = [0.333, 0.0, 0.316, 0.0, 0.384, 0.0, 0.0]
@@ -58,7 +58,7 @@ def reference_fk(q: np.ndarray, tool: ToolConfig, link: str = "tcp") -> np.ndarr
 
 @pytest.fixture(scope="module")
 def tool() -> ToolConfig:
-    return ToolConfig.from_yaml()
+    return default_robot_config().tool
 
 
 @pytest.fixture(scope="module")
@@ -96,7 +96,7 @@ def test_urdf_takes_the_tool_offsets_from_the_robot_yaml(tmp_path, tool: ToolCon
     data["tool"]["tcp_depth"] = 0.2
     custom = tmp_path / "robot.yaml"
     custom.write_text(yaml.safe_dump(data))
-    longer = core.PandaKinematics(urdf_xml(custom))
+    longer = core.PandaKinematics(urdf_xml(load_robot_config(custom)))
     default = core.PandaKinematics(urdf_xml())
     shift = longer.forward(READY)[:3, 3] - default.forward(READY)[:3, 3]
     assert np.allclose(shift, default.forward(READY)[:3, 2] * (0.2 - tool.tcp_depth), atol=1e-12)
@@ -108,11 +108,11 @@ def test_robot_yaml_with_a_bad_tool_value_names_the_key(tmp_path) -> None:
     bad = tmp_path / "robot.yaml"
     bad.write_text(yaml.safe_dump(data))
     with pytest.raises(ValueError, match=r"tool\.ft_sensor_thickness must be > 0, got -0\.01"):
-        urdf_xml(bad)
+        load_robot_config(bad)
 
 
 def test_kinematics_config_reads_the_yaml() -> None:
-    cfg = KinematicsConfig.from_yaml()
+    cfg = default_robot_config().kinematics
     assert cfg.cartesian_step == 0.005 and cfg.ik_restarts >= 0
     assert np.allclose(cfg.rest_posture, READY)
     assert cfg.ik_position_tolerance == 1e-5 and cfg.ik_orientation_tolerance == 1e-5
@@ -124,11 +124,11 @@ def test_ik_time_limit_is_read_from_robot_yaml_and_checked(tmp_path) -> None:
     data["kinematics"]["ik_time_limit"] = 0.02
     custom = tmp_path / "robot.yaml"
     custom.write_text(yaml.safe_dump(data))
-    assert panda_kinematics(custom).time_limit == 0.02
+    assert panda_kinematics(load_robot_config(custom)).time_limit == 0.02
     data["kinematics"]["ik_time_limit"] = 0.0
     custom.write_text(yaml.safe_dump(data))
     with pytest.raises(ValueError, match=r"kinematics\.ik_time_limit must be > 0, got 0\.0"):
-        KinematicsConfig.from_yaml(custom)
+        load_robot_config(custom)
     with pytest.raises(ValueError, match=r"time_limit must be > 0, got -1"):
         core.PandaKinematics(urdf_xml(), time_limit=-1.0)
 

@@ -13,13 +13,13 @@ import pytest
 
 from harness_learning import core, scene
 from harness_learning.execution import GoalError
+from harness_learning.robot_config import default_robot_config
 from harness_learning.robot_description import panda_kinematics, urdf_xml
-from harness_learning.sim.config import load_board_config, load_tool_config
+from harness_learning.sim.config import load_board_config
 from harness_learning.sim.model import build_mjcf
 from harness_learning.transit import (
     TransitConfig,
     TransitGoal,
-    default_robot_yaml,
     make_planner,
     plan_transit,
     pose_matrix,
@@ -48,7 +48,7 @@ def board():
 
 @pytest.fixture(scope="module")
 def config() -> TransitConfig:
-    return TransitConfig.from_yaml(default_robot_yaml())
+    return default_robot_config().planner
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +79,7 @@ def test_scene_has_the_table_every_connector_block_and_every_clip(board):
 
 def test_scene_boxes_enclose_the_simulated_clips_and_connectors(board):
     """Every corner of every clip and connector geom of the MuJoCo model lies in its box."""
-    xml, assets = build_mjcf(board, load_tool_config())
+    xml, assets = build_mjcf(board, default_robot_config().tool)
     model = mujoco.MjModel.from_xml_string(xml, assets)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)

@@ -42,6 +42,7 @@ from harness_learning.alignment import MarkerNotFoundError, average_poses, detec
 from harness_learning.alignment_config import AlignmentConfig, load_alignment_config
 from harness_learning.msg import ExecutePathAction, ExecutePathGoal
 from harness_learning.realignment import AlignmentRecord, shift_parameters
+from harness_learning.robot_config import load_robot_config
 from harness_learning.robot_description import panda_kinematics
 from harness_learning.ros import convert
 
@@ -62,7 +63,7 @@ class AlignmentNode:
         self.store_dir = store_dir
         self.record_file = store_dir / "alignment.yaml"
         self.tasks = {t.name: t for t in (hl_path.load_task(f) for f in task_files)}
-        self.kinematics = panda_kinematics(robot_yaml)
+        self.kinematics = panda_kinematics(load_robot_config(robot_yaml))
         self.hand_eye = config.hand_eye.matrix
         self.image_topic = rospy.get_param("~image_topic", "/wrist_camera/image_raw")
         self.info_topic = rospy.get_param("~camera_info_topic", "/wrist_camera/camera_info")
