@@ -9,6 +9,7 @@ import rostest
 import tf2_ros
 
 from harness_learning.robot_description import panda_kinematics, urdf_xml
+from harness_learning.ros import convert
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])  # the launch's default [rad]
 
@@ -16,18 +17,7 @@ READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])  # the launch's 
 def lookup(buffer: tf2_ros.Buffer, child: str) -> np.ndarray:
     """(4, 4) pose of `child` in panda_link0 from TF."""
     t = buffer.lookup_transform("panda_link0", child, rospy.Time(0), rospy.Duration(20.0))
-    x, y, z, w = (getattr(t.transform.rotation, a) for a in "xyzw")
-    rot = np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-    pose = np.eye(4)
-    pose[:3, :3] = rot
-    pose[:3, 3] = [getattr(t.transform.translation, a) for a in "xyz"]
-    return pose
+    return convert.transform_to_matrix(t)
 
 
 class ViewRobotTest(unittest.TestCase):
