@@ -77,6 +77,7 @@ set(PYTHON_NODES
   nodes/camera_node
   nodes/report
   nodes/supervisor
+  nodes/learn
   nodes/gripper_adapter
   nodes/alignment_node
   nodes/board_markers

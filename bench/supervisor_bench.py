@@ -3,7 +3,7 @@
 The supervisor's own work in one trial — ``ask``, scoring the forces, appending the trial to
 trials.jsonl (fsync), ``tell``, replacing checkpoint.json and best_path.yaml atomically,
 building and serialising the /harness/paths markers — is timed here with the node's own code
-(harness_learning.ros.supervisor / trial_log / path_markers) over a whole run of ``--trials``
+(harness_learning.learning_loop / trial_log / ros.path_markers) over a whole run of ``--trials``
 synthetic trials on the spc1 task (the state and the markers grow with the run, so late
 trials cost more than early ones). The trial duration it is compared with comes from a real
 run directory (``--run-dir``, default: the newest under runs/ with trials): the wall time of
@@ -30,8 +30,8 @@ from pathlib import Path as FsPath
 import numpy as np
 
 from harness_learning import scoring
-from harness_learning.learners import load_learner_config, make_learner
-from harness_learning.learners.base import TrialResult
+from harness_learning.learners import load_learner_config
+from harness_learning.learning_loop import LearningLoop, Trial, TrialOutcome, start_learner
 from harness_learning.memory import RunMemory
 from harness_learning.path import load_task
 from harness_learning.ros.path_markers import paths_marker_array
@@ -65,42 +65,46 @@ def synthetic_forces(rng: np.random.Generator, n_r: int = 1000) -> np.ndarray:
     return 2.0 + 3.0 * s + peak + rng.normal(0.0, 0.2, n_r)
 
 
+class SyntheticCell:
+    """A cell (harness_learning.learning_loop.Cell) that returns synthetic spc1 forces at once;
+    80 % of the trials insert."""
+
+    def __init__(self, seed: int = 0) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def prepare(self) -> None:
+        pass
+
+    def perform(self, path, trial_index: int) -> TrialOutcome:
+        ok = bool(self.rng.random() > 0.2)
+        forces = synthetic_forces(self.rng) if ok else np.zeros(0)
+        times = np.linspace(0.0, 20.0, len(path))
+        return TrialOutcome(ok, ok, forces, 20.0, times, "" if ok else "not inserted",
+                            {"execute": 20.0})
+
+
 def overhead_per_trial(n_trials: int, workdir: FsPath) -> dict[str, np.ndarray]:
-    """Own time [s] per trial by component over a synthetic run of n_trials."""
+    """Own time [s] per trial by component over a synthetic run of n_trials, measured in the
+    node's own loop (LearningLoop) and marker code; the lap names are the supervisor's."""
     task = load_task(ROOT / "config" / "tasks" / "spc1.yaml")
-    config = load_learner_config(ROOT / "config" / "learner.yaml", budget=n_trials, seed=0)
-    learner = make_learner(task.initial_path, config)
+    config = load_learner_config(ROOT / "config" / "learner.yaml", seed=0)
     memory = RunMemory(workdir / "run")
-    memory.start(task)
-    rng = np.random.default_rng(0)
+    learner = start_learner(memory, task, config, resume=False, budget=n_trials)
     explored: list[np.ndarray] = []
-    saved_best = None
     parts: dict[str, list[float]] = {k: [] for k in ("ask", "score", "memory", "markers")}
-    for _ in range(n_trials):
-        clock = TrialClock()
-        path = learner.ask()[0]
-        clock.lap("ask")
-        ok = rng.random() > 0.2
-        forces = synthetic_forces(rng) if ok else np.zeros(0)
-        score, penalties = scoring.trial_score(ok, ok, forces, config.score_kind)
-        result = TrialResult(path=path, success=ok, insertion=ok, forces=forces, score=score,
-                             penalties=penalties, duration=20.0, timing={"execute": 20.0})
-        clock.lap("score")
-        memory.append_trial(result, learner.generation, config.score_kind)
-        learner.tell([result])
-        memory.save_checkpoint(learner.state())
-        best = learner.result
-        if best is not None and (best.path, best.mean_score) != saved_best:
-            memory.save_best(task, best.path, best.mean_score)
-            saved_best = (best.path, best.mean_score)
+
+    def on_trial(trial: Trial, clock: TrialClock) -> None:
         clock.lap("memory")
-        explored.append(path.positions)
+        explored.append(trial.result.path.positions)
+        best = learner.result
         array = paths_marker_array(task.initial_path.positions, explored,
                                    None if best is None else best.path.positions)
         array.serialize(io.BytesIO())
         clock.lap("markers")
         for k in parts:
             parts[k].append(clock.laps[k])
+
+    LearningLoop(learner, SyntheticCell(), memory, task, on_trial=on_trial).run()
     return {k: np.array(v) for k, v in parts.items()}
 
 

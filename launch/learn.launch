@@ -2,7 +2,9 @@
 <!-- Learn one sub-path (thesis Algorithm 3): the supervisor with its learner, on the simulated
      board (sim:=true brings up launch/sim.launch) or on the robot stack already running
      (sim:=false: start launch/robot.launch first). The run directory gets trials.jsonl,
-     checkpoint.json, best_path.yaml and, at the end, the report figures and table. -->
+     checkpoint.json, best_path.yaml and, at the end, the report figures and table.
+     roslaunch exits 0 even when a required node (sim_node, the supervisor) dies: run it as
+     `rosrun harness_learning learn ARGS` for an exit status that says so (1: failed). -->
 <launch>
   <arg name="task" default="spc1" doc="sub-path to learn: config/tasks/TASK.yaml"/>
   <arg name="sim" default="true" doc="true: learn in the MuJoCo simulation (includes launch/sim.launch); false: on the robot (launch/robot.launch running)"/>
@@ -22,11 +24,14 @@
   <arg name="use_move_to" default="true" doc="true: transit moves through /learning_server/move_to (collision-free): the picture pose (config/robot.yaml poses: picture) and, on the robot, the approach above each path's start; false: straight ExecutePath moves (lift, then the task's picture_position)"/>
   <arg name="realign" default="false" doc="true: before learning starts or resumes, call /alignment_node/realign (launches launch/alignment.launch; /alignment_node/calibrate must have been done before, its record in alignment_store_dir) and carry every executed path along with the board shift"/>
   <arg name="alignment_store_dir" default="$(find harness_learning)/runs/alignment" doc="the alignment node's store directory (alignment.yaml: the calibration record), used with realign:=true"/>
+  <arg name="record" default="false" doc="true: write a rosbag of every trial to run_dir/bags/trial_NNNN.bag (wrench, contact force, joint states, the trajectory command, the camera mask); its path is in the trial's line of trials.jsonl"/>
+  <arg name="server_wait" default="60.0" doc="[s] how long a lost learning server may take to come back (sim: it is respawned) before the supervisor gives up with exit status 1; the trial it interrupted is not scored but run again"/>
 
   <include if="$(arg sim)" file="$(find harness_learning)/launch/sim.launch">
     <arg name="task" value="$(arg task)"/>
     <arg name="rviz" value="false"/>
     <arg name="seed" value="$(arg seed)"/>
+    <arg name="respawn_server" value="true"/>
   </include>
 
   <include if="$(arg realign)" file="$(find harness_learning)/launch/alignment.launch">
@@ -53,6 +58,8 @@
     <param name="use_move_to" value="$(arg use_move_to)"/>
     <param name="realign" value="$(arg realign)"/>
     <param name="alignment_record" value="$(arg alignment_store_dir)/alignment.yaml"/>
+    <param name="record" value="$(arg record)"/>
+    <param name="server_wait" value="$(arg server_wait)"/>
     <param if="$(arg sim)" name="grasp_service" value="/sim_node/grasp"/>
     <param if="$(arg sim)" name="release_service" value="/sim_node/release"/>
     <param unless="$(arg sim)" name="grasp_service" value="$(arg grasp_service)"/>

@@ -15,11 +15,14 @@
        doc="set /robot_description from nodes/robot_description (false: someone else sets it)"/>
   <arg name="state_publisher" default="true"
        doc="start robot_state_publisher for the arm's tf (false: someone else publishes it)"/>
+  <arg name="respawn" default="false"
+       doc="restart the learning server when it dies (the supervisor re-runs the trial it was serving)"/>
 
   <param if="$(arg robot_description)" name="robot_description"
          command="$(find harness_learning)/nodes/robot_description"/>
 
-  <node pkg="harness_learning" type="learning_server" name="learning_server" output="screen">
+  <node pkg="harness_learning" type="learning_server" name="learning_server" output="screen"
+        respawn="$(arg respawn)">
     <rosparam file="$(arg robot_yaml)" command="load" subst_value="true"/>
     <param name="server/command_topic" value="$(arg command_topic)"/>
   </node>

@@ -10,6 +10,7 @@
   <arg name="max_real_time_factor" default="0.0" doc="cap of simulated s per wall s; 0 = as fast as the physics allows"/>
   <arg name="board" default="$(find harness_learning)/config/board.yaml" doc="board, cables and clips"/>
   <arg name="robot_yaml" default="$(find harness_learning)/config/robot.yaml" doc="robot, tool and server configuration"/>
+  <arg name="respawn_server" default="false" doc="restart the learning server when it dies (safe in simulation: the world is reset before the next path)"/>
 
   <param name="/use_sim_time" value="true"/>
   <param name="robot_description" command="$(find harness_learning)/nodes/robot_description"/>
@@ -40,6 +41,7 @@
     <arg name="robot_yaml" value="$(arg robot_yaml)"/>
     <arg name="robot_description" value="false"/>
     <arg name="state_publisher" value="false"/>
+    <arg name="respawn" value="$(arg respawn_server)"/>
   </include>
   <!-- In simulation /clock, /ft_sensor/wrench and /joint_states come from one loop: a stream
        cannot stop while the clock runs. A gap the server sees in simulated time is its own

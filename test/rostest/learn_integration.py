@@ -23,7 +23,8 @@ from harness_learning.path import load_task
 
 WAIT = 380.0  # [s] wall time for the whole run
 FIELDS = {"trial", "generation", "score_kind", "wall_time", "path", "success", "insertion",
-          "forces", "score", "waypoint_samples", "duration", "message", "timing"}
+          "forces", "score", "waypoint_samples", "duration", "message", "timing",
+          "bias"}  # bias: the sensor tare of the trial (ExecutePath result.bias)
 
 
 class LearnIntegrationTest(unittest.TestCase):
@@ -55,10 +56,17 @@ class LearnIntegrationTest(unittest.TestCase):
                 self.assertEqual(len(line["forces"]), 1000)
                 self.assertGreater(line["score"], scoring.FAILURE_SCORE)
                 self.assertGreater(line["duration"], 0.0)
+                # Measured waypoint samples (DESIGN §9): one per point, start included, in
+                # the order the arm passed them.
+                samples = line["waypoint_samples"]
+                self.assertEqual(len(samples), len(line["path"]["waypoints"]), f"line {k}")
+                self.assertEqual(samples, sorted(samples))
+                self.assertTrue(0 <= samples[0] and samples[-1] <= 999, samples)
             else:
                 self.assertEqual(line["score"], scoring.FAILURE_SCORE)
                 self.assertNotEqual(line["message"], "")
             self.assertIn("execute", line["timing"])
+            self.assertEqual((len(line["bias"]["force"]), len(line["bias"]["torque"])), (3, 3))
         wall = [x["wall_time"] for x in self.lines]
         self.assertEqual(wall, sorted(wall))
 

@@ -88,8 +88,16 @@ def test_measured_waypoint_times_become_the_samples_the_mutation_uses():
     cell = FakeCell()
     outcome = cell.perform(T.initial_path, 0)
     result = trial_result(T.initial_path, outcome, "peak_mean_variance")
-    expected = np.rint(cell.times(len(T.initial_path)) / cell.duration * (N_R - 1))
+    # The samples of the measured times over the result's duration and its N_r forces: the
+    # slow first segment puts waypoint 1 at half the samples.
+    expected = scoring.waypoint_samples_from_times(cell.times(len(T.initial_path)),
+                                                   cell.duration, N_R)
     np.testing.assert_array_equal(result.waypoint_samples, expected)
+    assert expected[0] == 0 and abs(expected[1] - N_R // 2) <= 1 and expected[-1] == N_R - 1
+    half = trial_result(T.initial_path, TrialOutcome(True, True, outcome.forces[::2],
+                                                     outcome.duration, outcome.waypoint_times),
+                        "squared")
+    assert half.waypoint_samples[-1] == N_R // 2 - 1
     by_length = scoring.waypoint_samples_from_length(T.initial_path, N_R)
     assert not np.array_equal(result.waypoint_samples, by_length)
     measured = scoring.mutation_probabilities(T.initial_path, result.penalties,

@@ -1,6 +1,6 @@
-"""The supervisor's realignment of the paths it sends (no ROS master: the action call is
-stubbed): board points carried along with the shift, the off-board picture point kept, and
-the parameter checks of realign and the transit moves."""
+"""The supervisor's realignment of the paths its cell sends (ros/arm_client.ArmClient; no
+ROS master: the action call is stubbed): board points carried along with the shift, the
+off-board picture point kept, and the parameter checks of realign and the transit moves."""
 
 from __future__ import annotations
 
@@ -11,7 +11,8 @@ import pytest
 
 from harness_learning import path as hl_path
 from harness_learning.realignment import realign_path
-from harness_learning.ros.supervisor import Supervisor, SupervisorParams
+from harness_learning.ros.arm_client import ArmClient
+from harness_learning.ros.supervisor import SupervisorParams
 
 ROOT = Path(__file__).resolve().parents[2]
 REQUIRED = {"task_file": str(ROOT / "config" / "tasks" / "spc1.yaml"), "run_dir": "/tmp/x",
@@ -26,13 +27,12 @@ def _shift(dx: float, dy: float, yaw_deg: float) -> np.ndarray:
     return s
 
 
-def _stub(shift: np.ndarray | None) -> tuple[Supervisor, list]:
+def _stub(shift: np.ndarray | None) -> tuple[ArmClient, list]:
     sent = []
-    sup = Supervisor.__new__(Supervisor)
-    sup.params = SupervisorParams(**REQUIRED)
+    sup = ArmClient.__new__(ArmClient)
     sup.task = hl_path.load_task(REQUIRED["task_file"])
     sup.shift = shift
-    sup._execute_path = lambda path, aligned=False: sent.append((path, aligned))
+    sup.execute_path = lambda path, aligned=False: sent.append((path, aligned))
     return sup, sent
 
 
@@ -41,7 +41,7 @@ def test_move_realigns_board_points_and_keeps_the_picture_point():
     sup, sent = _stub(shift)
     board = np.array([[0.3, 0.1, 0.05], [0.3, 0.1, 0.1]])
     picture = (0.25, 0.45, 0.35)
-    sup._move(board[:1], 0.2, "p", then=[picture])
+    sup.move(board[:1], 0.2, "p", then=[picture])
     (path, aligned), = sent
     assert aligned
     expected = realign_path(hl_path.Path(tuple(hl_path.Waypoint(tuple(p)) for p in board),
@@ -57,7 +57,7 @@ def test_move_realigns_board_points_and_keeps_the_picture_point():
 def test_move_without_shift_sends_the_points_unchanged():
     sup, sent = _stub(None)
     board = np.array([[0.3, 0.1, 0.05], [0.3, 0.1, 0.1]])
-    sup._move(board, 0.2, "p")
+    sup.move(board, 0.2, "p")
     (path, _), = sent
     np.testing.assert_allclose([w.position for w in path.waypoints], board)
     assert path.orientation == sup.task.orientation

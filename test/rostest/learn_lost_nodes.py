@@ -1,0 +1,105 @@
+#!/usr/bin/env python3
+"""A node of learn.launch SIGKILLed in the middle of the first trial's path.
+
+Starts ``rosrun harness_learning learn`` (launch/learn.launch in the simulation through
+harness_learning.ros.launcher, which gives the launch an exit status) on the rostest master,
+waits until the first trial's ExecutePath is under way (feedback progress in 0.2..0.8), and
+SIGKILLs ``~kill``:
+
+* learning_server (respawned by the launch): the supervisor stops the trial without scoring
+  it, waits for the new server, runs the trial again, and learns to the budget; the launch
+  exits 0, the killed trial's line says ``server_lost: 1`` and is the initial path, inserted,
+  with a force score; no line holds the failure score −10⁶ of a missing result.
+* sim_node (required): the launch ends with a non-zero exit status naming sim_node, and the
+  cut-short trial is not in trials.jsonl.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import time
+import unittest
+import xmlrpc.client
+from pathlib import Path as FsPath
+
+import numpy as np
+import rosgraph
+import rospy
+import rostest
+from harness_learning.msg import ExecutePathActionFeedback
+
+from harness_learning import scoring
+from harness_learning.path import load_task
+
+WAIT = 300.0  # [s] wall time for the launch to get to the kill, and then to its end
+
+
+def node_pid(name: str) -> int:
+    api = rosgraph.Master("/learn_lost_nodes_test").lookupNode(name)
+    code, _, pid = xmlrpc.client.ServerProxy(api).getPid("/learn_lost_nodes_test")
+    if code != 1:
+        raise AssertionError(f"getPid of {name} failed: {code}")
+    return int(pid)
+
+
+def lines_of(run_dir: FsPath) -> list[dict]:
+    f = run_dir / "trials.jsonl"
+    return [json.loads(x) for x in f.read_text().splitlines()] if f.exists() else []
+
+
+class LearnLostNodesTest(unittest.TestCase):
+    def test_a_killed_node_is_told_apart_from_a_bad_path(self):
+        rospy.init_node("learn_lost_nodes_test")
+        kill = rospy.get_param("~kill")
+        run_dir = FsPath(rospy.get_param("~run_dir"))
+        budget = int(rospy.get_param("~budget"))
+        task = load_task(rospy.get_param("~task_file"))
+        run_dir.parent.mkdir(parents=True, exist_ok=True)
+        progress = []
+        rospy.Subscriber("/learning_server/execute_path/feedback", ExecutePathActionFeedback,
+                         lambda m: progress.append(m.feedback.progress))
+        log_file = run_dir.parent / f"{run_dir.name}.log"
+        with log_file.open("w") as log:
+            launch = subprocess.Popen(
+                ["rosrun", "harness_learning", "learn", "task:=spc1", "seed:=1",
+                 f"run_dir:={run_dir}", f"budget:={budget}", "population:=2", "elite:=1",
+                 "report:=false", "server_wait:=150.0"],
+                stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        try:
+            deadline = time.monotonic() + WAIT
+            while not any(0.2 < p < 0.8 for p in progress):
+                self.assertLess(time.monotonic(), deadline, "the first trial never got going")
+                self.assertIsNone(launch.poll(), "the launch ended early")
+                time.sleep(0.05)
+            self.assertEqual(lines_of(run_dir), [], "the kill came after the first trial")
+            killed = node_pid(f"/{kill}")
+            os.kill(killed, signal.SIGKILL)
+            status = launch.wait(WAIT)
+        finally:
+            if launch.poll() is None:
+                os.killpg(launch.pid, signal.SIGINT)
+                launch.wait(30.0)
+        output = log_file.read_text()
+        lines = lines_of(run_dir)
+        if kill == "sim_node":
+            self.assertNotEqual(status, 0, output[-2000:])
+            self.assertIn("required node sim_node ended", output)
+            self.assertEqual(lines, [], "the trial cut short by the kill was recorded")
+            return
+        self.assertEqual(status, 0, output[-2000:])
+        self.assertEqual(len(lines), budget)
+        first = lines[0]
+        self.assertEqual(first.get("server_lost"), 1, first["message"])
+        np.testing.assert_allclose([w["position"] for w in first["path"]["waypoints"]],
+                                   task.initial_path.positions, atol=1e-12)
+        self.assertTrue(first["success"] and first["insertion"], first["message"])
+        self.assertGreater(first["score"], scoring.FAILURE_SCORE)
+        for line in lines:
+            self.assertNotIn("no result", line["message"])
+        self.assertIn("running trial 0 again", output)
+        self.assertIn("restarting process", output)  # roslaunch respawned learning_server
+
+
+if __name__ == "__main__":
+    rostest.rosrun("harness_learning", "learn_lost_nodes", LearnLostNodesTest)

@@ -1,0 +1,63 @@
+"""The supervisor's typed parameters and the launch's exit status (no ROS master)."""
+
+from __future__ import annotations
+
+import pytest
+
+from harness_learning.ros.launcher import exit_status, node_name, parse_args
+from harness_learning.ros.supervisor_params import SupervisorParams
+
+REQUIRED = {"task_file": "t.yaml", "run_dir": "/tmp/x", "learner_config": "l.yaml",
+            "camera_config": "c.yaml"}
+
+
+@pytest.mark.parametrize(("name", "value", "message"), [
+    ("sim", "yes", "~sim must be bool, got 'yes'"),
+    ("budget", 2.5, "~budget must be int, got 2.5"),
+    ("budget", True, "~budget must be int, got True"),
+    ("lift", "0.05", "~lift must be float, got '0.05'"),
+    ("retry_on", ("a", 1), "~retry_on must be a list of strings"),
+    ("budget", -1, "~budget must be an integer >= 0, got -1"),
+    ("server_wait", -1.0, r"~server_wait must be in \[0.0, 3600.0\], got -1.0"),
+    ("heartbeat_timeout", 0.1, r"~heartbeat_timeout must be in \[0.5, 600.0\]"),
+    ("task_file", "", "~task_file must be set"),
+])
+def test_a_bad_parameter_is_named_with_its_value(name, value, message):
+    with pytest.raises(ValueError, match=message):
+        SupervisorParams(**{**REQUIRED, name: value})
+
+
+def test_a_long_value_is_quoted_short():
+    with pytest.raises(ValueError) as error:
+        SupervisorParams(**REQUIRED, record="x" * 100_000)
+    assert len(str(error.value)) < 300
+
+
+def test_defaults_and_ints_for_floats():
+    params = SupervisorParams(**REQUIRED, server_wait=30, lift=0)
+    assert not params.record and params.heartbeat_timeout == 5.0 and params.server_wait == 30
+    assert "/camera_node/mask" in params.bag_topics
+
+
+def test_node_names_of_roslaunch_processes():
+    assert node_name("/sim_node-2") == "sim_node"
+    assert node_name("supervisor-13") == "supervisor"
+    assert node_name("learning_server") == "learning_server"
+
+
+def test_the_launch_fails_when_a_required_node_other_than_a_finished_supervisor_ends():
+    required = {"sim_node", "supervisor"}
+    assert exit_status([("supervisor", 0)], required) == (0, "")
+    assert exit_status([], required) == (0, "")  # interrupted (Ctrl-C)
+    # A respawned learning_server's deaths do not count; the supervisor then finishes.
+    assert exit_status([("learning_server", -9), ("supervisor", 0)], required) == (0, "")
+    status, why = exit_status([("sim_node", -9), ("supervisor", 0)], required)
+    assert status == 1 and "sim_node" in why and "signal 9" in why
+    status, why = exit_status([("supervisor", 1)], required)
+    assert status == 1 and "supervisor" in why and "exit status 1" in why
+
+
+def test_launch_arguments_are_name_value_pairs():
+    assert parse_args(["task:=spc1", "budget:=3"]) == ["task:=spc1", "budget:=3"]
+    with pytest.raises(SystemExit, match="name:=value"):
+        parse_args(["--screen"])
