@@ -69,8 +69,9 @@ class Roi:
 
 
 @dataclass(frozen=True)
-class CameraConfig:
-    """Parameters of the camera node (config/camera.yaml); see that file for meaning."""
+class VisionConfig:
+    """Parameters of the mask and insertion check and of the camera node (config/camera.yaml;
+    see that file for meaning). Not the simulated camera (sim.config.CameraConfig)."""
 
     threshold: float  # T of DESIGN §4 [grey levels]
     blur_kernel: int  # [px] odd side of the Gaussian kernel
@@ -89,7 +90,7 @@ class CameraConfig:
             raise ValueError(f"camera config: timeout must be > 0 s, got {self.timeout!r}")
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], source: str = "camera config") -> CameraConfig:
+    def from_dict(cls, data: Mapping[str, Any], source: str = "camera config") -> VisionConfig:
         """Builds and validates the config; errors name the source, the key and the value."""
         if not isinstance(data, Mapping):
             raise ValueError(f"{source}: expected a mapping, got {type(data).__name__}")
@@ -127,12 +128,12 @@ class CameraConfig:
         return self.clip_regions[clip]
 
 
-def load_camera_config(path: str | Path | None = None) -> CameraConfig:
-    """Loads config/camera.yaml (or ``path``) into a validated :class:`CameraConfig`."""
+def load_camera_config(path: str | Path | None = None) -> VisionConfig:
+    """Loads config/camera.yaml (or ``path``) into a validated :class:`VisionConfig`."""
     path = Path(path) if path is not None else DEFAULT_CONFIG
     with open(path, encoding="utf-8") as stream:
         data = yaml.safe_load(stream)
-    return CameraConfig.from_dict(data, source=str(path))
+    return VisionConfig.from_dict(data, source=str(path))
 
 
 @dataclass(frozen=True)

@@ -15,8 +15,8 @@ import pytest
 from harness_learning.vision import (
     THRESHOLD_TOLERANCE,
     Binarizer,
-    CameraConfig,
     Roi,
+    VisionConfig,
     binarize,
     binarize_numpy,
     insertion_detected,
@@ -297,7 +297,7 @@ def test_config_errors_name_key_and_value(key: str, value, words: list[str]) -> 
     data = valid_config()
     data[key] = value
     with pytest.raises(ValueError) as error:
-        CameraConfig.from_dict(data, source="camera.yaml")
+        VisionConfig.from_dict(data, source="camera.yaml")
     for word in ["camera.yaml", *words]:
         assert word in str(error.value)
 
@@ -306,8 +306,8 @@ def test_config_rejects_missing_unknown_keys_and_unknown_clip() -> None:
     data = valid_config()
     del data["timeout"]
     with pytest.raises(ValueError, match="missing.*timeout"):
-        CameraConfig.from_dict(data)
+        VisionConfig.from_dict(data)
     with pytest.raises(ValueError, match="unknown.*treshold"):
-        CameraConfig.from_dict({**valid_config(), "treshold": 15})
+        VisionConfig.from_dict({**valid_config(), "treshold": 15})
     with pytest.raises(ValueError, match="clip9.*clip1"):
-        CameraConfig.from_dict(valid_config()).roi("clip9")
+        VisionConfig.from_dict(valid_config()).roi("clip9")

@@ -31,7 +31,7 @@ from harness_learning.srv import GetMask, GetMaskRequest, GetMaskResponse
 from harness_learning.vision import (
     DEFAULT_CONFIG,
     Binarizer,
-    CameraConfig,
+    VisionConfig,
     load_camera_config,
 )
 
@@ -39,20 +39,20 @@ IMAGE_TOPIC = "/top_camera/image_raw"
 _POLL = 0.05  # [s] how often a waiting request checks for shutdown
 
 
-def config_from_parameters() -> CameraConfig:
-    """CameraConfig from the node's private parameters over ``~config_file``."""
+def config_from_parameters() -> VisionConfig:
+    """VisionConfig from the node's private parameters over ``~config_file``."""
     path = rospy.get_param("~config_file", str(DEFAULT_CONFIG))
     base = load_camera_config(path)
     data = {f.name: rospy.get_param("~" + f.name, getattr(base, f.name)) for f in fields(base)}
     if data["clip_regions"] is base.clip_regions:
         data["clip_regions"] = {name: vars(roi) for name, roi in base.clip_regions.items()}
-    return CameraConfig.from_dict(data, source=f"camera_node parameters (over {path})")
+    return VisionConfig.from_dict(data, source=f"camera_node parameters (over {path})")
 
 
 class CameraNode:
     """Keeps the static frame and answers mask requests from fresh frames."""
 
-    def __init__(self, config: CameraConfig, image_topic: str = IMAGE_TOPIC) -> None:
+    def __init__(self, config: VisionConfig, image_topic: str = IMAGE_TOPIC) -> None:
         self._config = config
         self._topic = image_topic
         self._frames = threading.Condition()  # guards _latest, _count, _static
