@@ -9,8 +9,8 @@ A :class:`Task` is the user's description of one sub-path (``config/tasks/<name>
 fixed in the contract). Points the user does not impose are reconstructed by equidistant
 linear interpolation between the imposed ones (:func:`reconstruct`).
 
-Conversion to and from ``harness_learning/Path`` messages is duck-typed (:func:`to_msg`,
-:func:`from_msg`): the message module is passed in, so this module stays ROS-free.
+Conversion to and from ``harness_learning/Path`` messages lives in
+:mod:`harness_learning.ros.convert` (``tool_path_to_msg``, ``tool_path_from_msg``).
 """
 
 from __future__ import annotations
@@ -409,47 +409,3 @@ def _vec3(v: Any, where: str) -> Vec3:
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
         raise ValueError(f"{where} must be 3 finite numbers [m], got {v!r}")
     return (float(arr[0]), float(arr[1]), float(arr[2]))
-
-
-# --- Path.msg (duck-typed: pass the generated message module, e.g. harness_learning.msg) ---
-
-
-def to_msg(path: Path, msg_module: Any) -> Any:
-    """``harness_learning/Path`` message for ``path``; ``msg_module`` provides ``Path`` and
-    ``Waypoint`` message classes (nested Point/Quaternion/Header are filled in place)."""
-    msg = msg_module.Path()
-    msg.header.frame_id = path.frame
-    msg.name = path.name
-    msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = path.orientation
-    msg.speed = float(path.speed)
-    msg.waypoints = []
-    for wp in path.waypoints:
-        m = msg_module.Waypoint()
-        m.position.x, m.position.y, m.position.z = wp.position
-        m.mutable = bool(wp.mutable)
-        msg.waypoints.append(m)
-    return msg
-
-
-def from_msg(msg: Any, template: Path | None = None, default_bound: float = 0.0) -> Path:
-    """Path from a ``harness_learning/Path`` message.
-
-    The message carries no bounds: with ``template`` (same number of points) the bounds and
-    box centres are taken from it; otherwise mutable points get ``default_bound`` [m] around
-    their message position.
-    """
-    n = len(msg.waypoints)
-    if template is not None and len(template) != n:
-        raise ValueError(f"message has {n} waypoints, template path {len(template)}")
-    points = []
-    for i, m in enumerate(msg.waypoints):
-        pos = (m.position.x, m.position.y, m.position.z)
-        if template is not None:
-            points.append(replace(template.waypoints[i], position=_vec3(pos, "position"),
-                                  mutable=bool(m.mutable)))
-        else:
-            points.append(Waypoint(pos, mutable=bool(m.mutable),
-                                   bound=default_bound if m.mutable else 0.0))
-    q = msg.orientation
-    return Path(tuple(points), name=msg.name, frame=msg.header.frame_id,
-                orientation=(q.x, q.y, q.z, q.w), speed=float(msg.speed))

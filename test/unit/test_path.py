@@ -1,7 +1,6 @@
 """Path model and task files: reconstruction, round trips, validation, concatenation."""
 
 from pathlib import Path as FsPath
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -159,33 +158,3 @@ def test_concatenate_refuses_a_gap():
                                          waypoints=[])).initial_path
     with pytest.raises(ValueError, match=r"sub-path 1 \('spc2'\) starts 0.010000 m away"):
         hp.concatenate([first, second])
-
-
-def fake_msg_module():
-    def point():
-        return SimpleNamespace(x=0.0, y=0.0, z=0.0)
-
-    return SimpleNamespace(
-        Path=lambda: SimpleNamespace(header=SimpleNamespace(frame_id=""), name="",
-                                     waypoints=[], speed=0.0,
-                                     orientation=SimpleNamespace(x=0.0, y=0.0, z=0.0, w=0.0)),
-        Waypoint=lambda: SimpleNamespace(position=point(), mutable=False))
-
-
-def test_msg_round_trip_with_a_duck_typed_module():
-    path = hp.task_from_dict(TASK).initial_path.moved(2, [0.47, 0.18, 0.06])
-    msg = hp.to_msg(path, fake_msg_module())
-    assert msg.header.frame_id == "panda_link0"
-    assert [m.mutable for m in msg.waypoints] == [wp.mutable for wp in path.waypoints]
-    assert hp.from_msg(msg, template=path) == path
-    bare = hp.from_msg(msg, default_bound=0.02)
-    np.testing.assert_array_equal(bare.positions, path.positions)
-    assert bare.waypoints[2].bound == 0.02 and bare.waypoints[2].centre == (0.47, 0.18, 0.06)
-
-
-def test_msg_round_trip_with_the_generated_messages():
-    msg_module = pytest.importorskip("harness_learning.msg")
-    path = hp.task_from_dict(TASK).initial_path
-    msg = hp.to_msg(path, msg_module)
-    assert isinstance(msg, msg_module.Path)
-    assert hp.from_msg(msg, template=path) == path
