@@ -47,7 +47,6 @@ from harness_learning.robot_description import panda_kinematics
 from harness_learning.ros import convert
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[3]
-JOINT_NAMES = [f"panda_joint{i}" for i in range(1, 8)]
 
 
 class AlignmentError(RuntimeError):
@@ -63,11 +62,12 @@ class AlignmentNode:
         self.store_dir = store_dir
         self.record_file = store_dir / "alignment.yaml"
         self.tasks = {t.name: t for t in (hl_path.load_task(f) for f in task_files)}
-        self.kinematics = panda_kinematics(load_robot_config(robot_yaml))
+        self.robot = load_robot_config(robot_yaml)  # config/robot.yaml, read once
+        self.kinematics = panda_kinematics(self.robot)
         self.hand_eye = config.hand_eye.matrix
         self.image_topic = rospy.get_param("~image_topic", "/wrist_camera/image_raw")
         self.info_topic = rospy.get_param("~camera_info_topic", "/wrist_camera/camera_info")
-        self.base_frame = rospy.get_param("~base_frame", "panda_link0")
+        self.base_frame = rospy.get_param("~base_frame", self.robot.arm.base_frame)
         self.board_frame = rospy.get_param("~board_frame", "board")
         self.release_service = rospy.get_param("~release_service", "/sim_node/release")
         self._released_by = ""  # the release service called before the last move, if any
@@ -93,7 +93,7 @@ class AlignmentNode:
     # --- callbacks ---------------------------------------------------------------------------
     def _on_joints(self, msg: JointState) -> None:
         try:
-            q = convert.joint_positions(msg, JOINT_NAMES)
+            q = convert.joint_positions(msg, self.robot.arm.joint_names)
         except ValueError:
             return
         with self._lock:
