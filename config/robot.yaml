@@ -40,6 +40,13 @@ server:
   monitor_rate: 200.0          # [Hz] execution monitor loop (timeouts, success, feedback)
   hold_time: 0.05              # [s] time_from_start of the single-point hold command
   tf_timeout: 0.2              # [s] wait for a path frame's transform to the base
+  max_duration: 600.0          # [s] longest accepted planned trajectory (bounds length / speed)
+  max_waypoints: 1000          # most waypoints accepted in one path
+  max_start_distance: 0.02     # [rad] largest joint distance of a trajectory's first point from the current joints
+  max_planning_time: 30.0      # [s] largest planning time limit a MoveTo goal may ask for
+  tare:                        # F/T sensor bias taken before each path, arm at rest at its start
+    enabled: true              # false: no tare, the raw wrench is used (bias reported as 0)
+    window: 0.2                # [s] wrench samples averaged into the bias
 
 planner:                       # collision-free transit moves (MoveTo, harness_learning.transit)
   margin: 0.005                # [m] clearance kept between the arm's capsules and every scene box, at all times

@@ -10,17 +10,43 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
+
+from harness_learning.rotations import matrix_to_quaternion, quaternion_multiply
+
+# Re-exported: the server and the simulation runner time the waypoints with it.
+from harness_learning.waypoint_timing import measured_waypoint_times  # noqa: F401
 
 QUATERNION_TOLERANCE = 1e-3  # largest accepted | |q| - 1 | of a path orientation
+QUOTE_LIMIT = 200  # most characters of any input repeated in a message
+WRENCH_COMPONENTS = ("force.x", "force.y", "force.z", "torque.x", "torque.y", "torque.z")
 
 
 class GoalError(ValueError):
     """A goal that cannot be executed; the text names the field, index and value."""
+
+
+def quote(value: object, limit: int = QUOTE_LIMIT) -> str:
+    """str(value) cut to limit characters (the cut noted) and safe to serialise as UTF-8."""
+    text = str(value)
+    if len(text) > limit:
+        text = f"{text[:limit]}... ({len(text)} characters)"
+    return text.encode("utf-8", "backslashreplace").decode("utf-8")
+
+
+def tf2_frame(name: str) -> str:
+    """The tf2 name of a frame: a tf1-style leading slash ('/panda_link0') dropped."""
+    return name.lstrip("/")
+
+
+def nonfinite_component(values: np.ndarray, labels: tuple[str, ...] | list[str]) -> str | None:
+    """'label = value' of the first non-finite entry of values, or None when all are finite."""
+    for label, value in zip(labels, np.asarray(values, dtype=float).reshape(-1), strict=True):
+        if not math.isfinite(value):
+            return f"{label} = {value}"
+    return None
 
 
 def _require(mapping: dict[str, Any], key: str, where: str) -> Any:
@@ -59,6 +85,12 @@ class ServerConfig:
     monitor_rate: float  # [Hz] rate of the execution monitor loop
     hold_time: float  # [s] time_from_start of the single hold point
     tf_timeout: float  # [s] wait for a path frame's transform to the base
+    max_duration: float = 600.0  # [s] longest accepted planned trajectory
+    max_waypoints: int = 1000  # most waypoints accepted in one path
+    max_start_distance: float = 0.02  # [rad] first trajectory point to the current joints
+    tare: bool = True  # take the wrench bias before each path and subtract it
+    tare_window: float = 0.2  # [s] wrench samples averaged into the bias
+    max_planning_time: float = 30.0  # [s] largest MoveTo goal time_limit accepted
 
     @classmethod
     def from_dict(cls, cfg: dict[str, Any]) -> ServerConfig:
@@ -78,6 +110,10 @@ class ServerConfig:
         n_r = int(_require(server, "n_r", "server"))
         if n_r < 2:
             raise ValueError(f"server.n_r must be >= 2, got {n_r}")
+        max_waypoints = int(server.get("max_waypoints", 1000))
+        if max_waypoints < 2:
+            raise ValueError(f"server.max_waypoints must be >= 2, got {max_waypoints}")
+        tare = server.get("tare", {})
 
         def pos(section: dict[str, Any], key: str, where: str, default: Any = None) -> float:
             if default is None:
@@ -106,13 +142,13 @@ class ServerConfig:
             monitor_rate=pos(server, "monitor_rate", "server", 200.0),
             hold_time=pos(server, "hold_time", "server", 0.05),
             tf_timeout=pos(server, "tf_timeout", "server", 0.2),
+            max_duration=pos(server, "max_duration", "server", 600.0),
+            max_waypoints=max_waypoints,
+            max_start_distance=pos(server, "max_start_distance", "server", 0.02),
+            tare=bool(tare.get("enabled", True)),
+            tare_window=pos(tare, "window", "server.tare", 0.2),
+            max_planning_time=pos(server, "max_planning_time", "server", 30.0),
         )
-
-    @classmethod
-    def from_yaml(cls, path: str | Path) -> ServerConfig:
-        """Loads config/robot.yaml (or a file with the same layout)."""
-        with open(path, encoding="utf-8") as stream:
-            return cls.from_dict(yaml.safe_load(stream))
 
 
 @dataclass(frozen=True)
@@ -126,56 +162,20 @@ class PathRequest:
     name: str = ""
 
 
-def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a ⊗ b of quaternions (x, y, z, w)."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return np.array([
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    ])
-
-
-def matrix_to_quaternion(rotation: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) of a 3x3 rotation matrix (Shepperd's method)."""
-    m = np.asarray(rotation, dtype=float)
-    trace = m[0, 0] + m[1, 1] + m[2, 2]
-    if trace > 0.0:
-        s = 2.0 * math.sqrt(trace + 1.0)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4]
-    else:
-        i = int(np.argmax([m[0, 0], m[1, 1], m[2, 2]]))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * math.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k])
-        q = [0.0, 0.0, 0.0, (m[k, j] - m[j, k]) / s]
-        q[i] = s / 4
-        q[j] = (m[j, i] + m[i, j]) / s
-        q[k] = (m[k, i] + m[i, k]) / s
-    quat = np.asarray(q)
-    return quat / np.linalg.norm(quat)
-
-
 def validate_path(request: PathRequest, config: ServerConfig,
                   lookup: Callable[[str], np.ndarray] | None = None) -> PathRequest:
     """Checks a goal and returns it in the base frame; raises GoalError naming the input.
 
     lookup(frame) returns the (4, 4) transform T_base_frame or raises LookupError with the
     reason; it is called only for a frame other than the base (None: only the base is known).
-    Checks, in order: >= 2 waypoints, finite numbers, 0 < speed <= max_speed, unit
-    orientation quaternion (within 1e-3), frame known, every waypoint in the workspace.
+    Checks, in order: 2 ... max_waypoints waypoints, finite numbers, 0 < speed <= max_speed,
+    unit orientation quaternion (within 1e-3), frame known (a tf1-style leading slash is
+    dropped), every waypoint in the workspace, and path length / speed <= max_duration.
     """
-    positions = np.asarray(request.positions, dtype=float).reshape(-1, 3)
-    count = positions.shape[0]
-    if count < 2:
-        raise GoalError(f"path.waypoints has {count} point(s); at least 2 are needed")
-    for index, point in enumerate(positions):
-        for axis, value in zip("xyz", point, strict=True):
-            if not math.isfinite(value):
-                raise GoalError(f"path.waypoints[{index}].position.{axis} is {value}; "
-                                "every coordinate must be finite")
-    quat = np.asarray(request.orientation, dtype=float)
+    positions = _checked_positions(request.positions, config.max_waypoints)
+    quat = np.asarray(request.orientation, dtype=float).reshape(-1)
+    if quat.shape != (4,):
+        raise GoalError(f"path.orientation has {quat.size} components; 4 (x, y, z, w) needed")
     for axis, value in zip("xyzw", quat, strict=True):
         if not math.isfinite(value):
             raise GoalError(f"path.orientation.{axis} is {value}; it must be finite")
@@ -189,19 +189,59 @@ def validate_path(request: PathRequest, config: ServerConfig,
                         f"has norm {norm:.6f}; a unit quaternion (within "
                         f"{QUATERNION_TOLERANCE:g}) is needed")
     quat = quat / norm
-    if request.frame != config.base_frame:
-        if not request.frame:
-            raise GoalError(f"path.header.frame_id is empty; name the frame of the positions "
-                            f"(e.g. {config.base_frame})")
-        try:
-            if lookup is None:
-                raise LookupError("no transform source")
-            transform = np.asarray(lookup(request.frame), dtype=float)
-        except LookupError as error:
-            raise GoalError(f"path.header.frame_id '{request.frame}' is unknown: no transform "
-                            f"to {config.base_frame} ({error})") from error
+    frame = tf2_frame(request.frame)
+    if frame != tf2_frame(config.base_frame):
+        transform = _frame_transform(request.frame, config.base_frame, lookup)
         positions = positions @ transform[:3, :3].T + transform[:3, 3]
         quat = quaternion_multiply(matrix_to_quaternion(transform[:3, :3]), quat)
+    _check_workspace(positions, config)
+    length = float(np.sum(np.linalg.norm(np.diff(positions, axis=0), axis=1)))
+    shortest = length / speed  # [s] at least; inf when the quotient overflows
+    if not shortest <= config.max_duration:
+        raise GoalError(f"path.speed is {speed:g} m/s: the path's {length:.4f} m take at least "
+                        f"{shortest:.4g} s > max_duration {config.max_duration:g} s")
+    return PathRequest(frame=config.base_frame, positions=positions, orientation=quat,
+                       speed=speed, name=request.name)
+
+
+def _checked_positions(raw: np.ndarray, max_waypoints: int) -> np.ndarray:
+    """(M, 3) [m] waypoint positions, 2 <= M <= max_waypoints, all finite, else GoalError."""
+    positions = np.asarray(raw, dtype=float).reshape(-1, 3)
+    count = positions.shape[0]
+    if count < 2:
+        raise GoalError(f"path.waypoints has {count} point(s); at least 2 are needed")
+    if count > max_waypoints:
+        raise GoalError(f"path.waypoints has {count} points; at most max_waypoints "
+                        f"{max_waypoints} are accepted")
+    for index, point in enumerate(positions):
+        for axis, value in zip("xyz", point, strict=True):
+            if not math.isfinite(value):
+                raise GoalError(f"path.waypoints[{index}].position.{axis} is {value}; "
+                                "every coordinate must be finite")
+    return positions
+
+
+def _frame_transform(frame: str, base_frame: str,
+                     lookup: Callable[[str], np.ndarray] | None) -> np.ndarray:
+    """(4, 4) T_base_frame of a path frame other than the base, else GoalError."""
+    if not tf2_frame(frame):
+        raise GoalError(f"path.header.frame_id is empty ('{quote(frame)}'); name the frame of "
+                        f"the positions (e.g. {base_frame})")
+    try:
+        if lookup is None:
+            raise LookupError("no transform source")
+        transform = np.asarray(lookup(tf2_frame(frame)), dtype=float).reshape(4, 4)
+    except LookupError as error:
+        raise GoalError(f"path.header.frame_id '{quote(frame)}' is unknown: no transform "
+                        f"to {base_frame} ({quote(error)})") from error
+    if not np.all(np.isfinite(transform)):
+        raise GoalError(f"path.header.frame_id '{quote(frame)}': its transform to "
+                        f"{base_frame} is not finite")
+    return transform
+
+
+def _check_workspace(positions: np.ndarray, config: ServerConfig) -> None:
+    """GoalError naming the first waypoint coordinate outside the workspace box."""
     for index, point in enumerate(positions):
         for axis, value, lo, hi in zip("xyz", point, config.workspace_min,
                                        config.workspace_max, strict=True):
@@ -209,8 +249,6 @@ def validate_path(request: PathRequest, config: ServerConfig,
                 raise GoalError(
                     f"path.waypoints[{index}].position.{axis} = {value:.4f} m (in "
                     f"{config.base_frame}) is outside the workspace [{lo:g}, {hi:g}] m")
-    return PathRequest(frame=config.base_frame, positions=positions, orientation=quat,
-                       speed=speed, name=request.name)
 
 
 @dataclass(frozen=True)
@@ -234,11 +272,12 @@ class Plan:
 
 
 def plan_path(kinematics: Any, q_start: np.ndarray, request: PathRequest,
-              step: float) -> Plan:
+              step: float, max_duration: float | None = None) -> Plan:
     """Plans the straight-segment path from q_start (7,) [rad] with the core kinematics.
 
     request must be validated (base frame). The core's ValueError (unreachable waypoint,
-    joint jump) becomes a GoalError carrying its message.
+    joint jump) becomes a GoalError carrying its message; so does a plan with non-finite
+    times or joints or (given max_duration [s]) one that lasts longer.
     """
     try:
         path = kinematics.cartesian_path(np.asarray(q_start, dtype=float), request.positions,
@@ -248,9 +287,66 @@ def plan_path(kinematics: Any, q_start: np.ndarray, request: PathRequest,
         times = np.asarray(kinematics.time_parametrize(joints, positions, request.speed),
                            dtype=float)
     except ValueError as error:
-        raise GoalError(f"planning failed: {error}") from error
-    return Plan(times=times, joints=joints, positions=positions,
+        raise GoalError(f"planning failed: {quote(error)}") from error
+    plan = Plan(times=times, joints=joints, positions=positions,
                 waypoint_indices=np.asarray(path.waypoint_indices, dtype=int))
+    check_plan(plan, max_duration, f"path.speed {request.speed:g} m/s")
+    return plan
+
+
+def check_plan(plan: Plan, max_duration: float | None, cause: str = "the goal") -> None:
+    """GoalError unless the plan's times rise from 0 and are finite, its joints are finite,
+    and its duration is <= max_duration [s] (None: no bound); cause names what set it."""
+    times = np.asarray(plan.times, dtype=float)
+    if times.size == 0 or not np.all(np.isfinite(times)) or not np.all(np.isfinite(plan.joints)):
+        raise GoalError(f"{cause} gives a planned duration of "
+                        f"{times[-1] if times.size else 'nothing'} s; a finite plan is needed")
+    if times[0] != 0.0 or np.any(np.diff(times) < 0.0):
+        raise GoalError(f"{cause} gives plan times that do not rise from 0 s")
+    if max_duration is not None and plan.duration > max_duration:
+        raise GoalError(f"{cause} gives a planned duration of {plan.duration:.4g} s > "
+                        f"max_duration {max_duration:g} s")
+
+
+def check_start(first: np.ndarray, current: np.ndarray, joint_names: tuple[str, ...],
+                max_distance: float) -> None:
+    """GoalError naming both when the first trajectory point (7,) [rad] is more than
+    max_distance [rad] (largest joint difference) from the current joints (7,) [rad]."""
+    distance = joint_error(first, current)
+    if not distance <= max_distance:
+        worst = int(np.nanargmax(np.abs(np.asarray(first) - np.asarray(current))))
+        raise GoalError(f"the trajectory's first point {_joints_text(first)} is {distance:.4f} "
+                        f"rad ({joint_names[worst]}) from the current joints "
+                        f"{_joints_text(current)} > max_start_distance {max_distance:g} rad")
+
+
+def _joints_text(q: np.ndarray) -> str:
+    return "(" + ", ".join(f"{v:.4f}" for v in np.asarray(q, dtype=float)) + ") rad"
+
+
+def usable_joints(q: np.ndarray | None, lower: np.ndarray, upper: np.ndarray,
+                  tolerance: float = 1e-6) -> bool:
+    """True when q (7,) [rad] is finite and within [lower - tolerance, upper + tolerance]."""
+    if q is None:
+        return False
+    q = np.asarray(q, dtype=float)
+    return bool(np.all(np.isfinite(q)) and np.all(q >= np.asarray(lower) - tolerance)
+                and np.all(q <= np.asarray(upper) + tolerance))
+
+
+def tare_bias(wrenches: np.ndarray) -> np.ndarray:
+    """(6,) [N, N·m] mean of the wrenches (N, 6) taken at rest: the sensor bias.
+
+    GoalError when none came or one has a non-finite component.
+    """
+    samples = np.asarray(wrenches, dtype=float).reshape(-1, 6)
+    if samples.shape[0] == 0:
+        raise GoalError("tare: no wrench sample came during the tare window")
+    for sample in samples:
+        bad = nonfinite_component(sample, WRENCH_COMPONENTS)
+        if bad is not None:
+            raise GoalError(f"tare: non-finite wrench {bad}")
+    return samples.mean(axis=0)
 
 
 def joint_error(q: np.ndarray, target: np.ndarray) -> float:
@@ -278,22 +374,30 @@ def interpolate_joints(times: np.ndarray, joints: np.ndarray, t: float) -> np.nd
 class ForceRecorder:
     """Contact-force samples of one execution (DESIGN §6), checked against the force limit.
 
-    Not thread-safe by itself: the server calls it under its own lock.
+    bias (6,) [N, N·m]: the tare, subtracted from every wrench before the contact force
+    (None: zero). Not thread-safe by itself: the server calls it under its own lock.
     """
 
-    def __init__(self, d_sc: float, force_limit: float, core: Any) -> None:
+    def __init__(self, d_sc: float, force_limit: float, core: Any,
+                 bias: np.ndarray | None = None) -> None:
         self._d_sc = d_sc
         self._limit = force_limit
         self._core = core
         self._forces: list[float] = []
+        self.bias = np.zeros(6) if bias is None else np.asarray(bias, dtype=float).reshape(6)
         self.latest = 0.0  # [N] last contact force
 
     def add(self, wrench: np.ndarray) -> str | None:
-        """Records one wrench (6,) [N, N·m] in the sensor frame.
+        """Records one wrench (6,) [N, N·m] in the sensor frame, minus the bias.
 
-        Returns the failure text when the contact force exceeds the limit, else None.
+        Returns the failure text when a component is not finite (the sample is not recorded)
+        or the contact force exceeds the limit, else None.
         """
-        force = float(self._core.contact_force(np.asarray(wrench, dtype=float), self._d_sc))
+        wrench = np.asarray(wrench, dtype=float).reshape(6)
+        bad = nonfinite_component(wrench, WRENCH_COMPONENTS)
+        if bad is not None:
+            return f"non-finite wrench: {bad}"
+        force = float(self._core.contact_force(wrench - self.bias, self._d_sc))
         self._forces.append(force)
         self.latest = force
         if force > self._limit:
@@ -302,6 +406,11 @@ class ForceRecorder:
 
     def __len__(self) -> int:
         return len(self._forces)
+
+    @property
+    def forces(self) -> np.ndarray:
+        """(N_s,) [N] the contact forces recorded so far, one per wrench sample."""
+        return np.asarray(self._forces, dtype=float)
 
     def resampled(self, n_r: int) -> np.ndarray:
         """(n_r,) [N] the recorded forces resampled (DESIGN §7); GoalError when none came."""

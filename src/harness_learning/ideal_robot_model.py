@@ -12,9 +12,29 @@ from typing import Any
 
 import numpy as np
 
-from harness_learning.execution import interpolate_joints
+# The robot's controller: one follower for the ideal robot and the simulation.
+from harness_learning.joint_trajectory import TrajectoryFollower  # noqa: F401
+from harness_learning.robot_config import RobotConfig
 
-FAULTS = ("drop_wrench", "freeze_joint_states", "ignore_commands", "force_spike")
+FAULTS = ("drop_wrench", "freeze_joint_states", "ignore_commands", "force_spike",
+          "nan_joint_state", "nan_wrench", "creep", "bias_drift")
+
+
+@dataclass(frozen=True)
+class BiasDrift:
+    """A sensor bias growing with time: direction·(offset + rate·t), t since switch-on.
+
+    Added to the sensor-frame force while the bias_drift fault is on (as a real F/T
+    sensor's bias drifts with time and temperature).
+    """
+
+    direction: np.ndarray  # (3,) unit vector in the sensor frame
+    offset: float  # [N] bias at switch-on
+    rate: float  # [N/min]
+
+    def force(self, since: float) -> np.ndarray:
+        """(3,) [N] the bias since [s] after switch-on."""
+        return self.direction * (self.offset + self.rate * since / 60.0)
 
 
 @dataclass(frozen=True)
@@ -66,13 +86,17 @@ class IdealRobotConfig:
     spike_force: float  # [N] added along sensor z while the force_spike fault is on
     faults: dict[str, bool]  # initial fault switches, keys FAULTS
     seed: int  # noise generator seed
+    drift: BiasDrift  # sensor bias while the bias_drift fault is on
+    nan_joint: int = 3  # index of the joint made NaN by the nan_joint_state fault
+    nan_wrench_component: int = 0  # Fx, Fy, Fz, Tx, Ty, Tz index made NaN by nan_wrench
+    creep_rate: float = 0.2  # [rad/s] uncommanded motion of joint 1 while creep is on
+    max_start_distance: float = 0.05  # [rad] command refused when its first point is farther
 
     @classmethod
-    def from_dicts(cls, robot_yaml: dict[str, Any], ideal: dict[str, Any]) -> IdealRobotConfig:
-        """Validates the parsed robot.yaml and ideal_robot.yaml mappings."""
-        robot = robot_yaml["robot"]
-        names = tuple(str(n) for n in robot["joint_names"])
-        q0 = np.asarray(ideal.get("initial_joints", robot["ready_pose"]), dtype=float)
+    def from_config(cls, robot: RobotConfig, ideal: dict[str, Any]) -> IdealRobotConfig:
+        """Validates the parsed ideal_robot.yaml mapping; the rest comes from the robot config."""
+        names = robot.arm.joint_names
+        q0 = np.asarray(ideal.get("initial_joints", robot.arm.ready_pose), dtype=float)
         if q0.shape != (len(names),) or not np.all(np.isfinite(q0)):
             raise ValueError(f"ideal_robot.initial_joints needs {len(names)} finite values, "
                              f"got {q0.tolist()}")
@@ -89,59 +113,38 @@ class IdealRobotConfig:
         for key, rate in rates.items():
             if not rate > 0.0:
                 raise ValueError(f"ideal_robot.{key} must be > 0 Hz, got {rate}")
+        drift = ideal.get("bias_drift", {})
+        direction = np.asarray(drift.get("direction", [0.0, 0.0, 1.0]), dtype=float)
+        if direction.shape != (3,) or not np.linalg.norm(direction) > 0.0:
+            raise ValueError("ideal_robot.bias_drift.direction needs 3 values, not all 0, got "
+                             f"{direction.tolist()}")
+        indices = {"nan_joint": (int(ideal.get("nan_joint", 3)), len(names)),
+                   "nan_wrench_component": (int(ideal.get("nan_wrench_component", 0)), 6)}
+        for key, (index, size) in indices.items():
+            if not 0 <= index < size:
+                raise ValueError(f"ideal_robot.{key} must be in 0..{size - 1}, got {index}")
+        max_start = float(ideal.get("max_start_distance", 0.05))
+        if not max_start > 0.0:
+            raise ValueError(f"ideal_robot.max_start_distance must be > 0 rad, got {max_start}")
         return cls(
             joint_names=names,
             initial_joints=q0,
             joint_state_rate=rates["joint_state_rate"],
             wrench_rate=rates["wrench_rate"],
-            command_topic=str(ideal.get("command_topic",
-                                        robot_yaml["server"]["command_topic"])),
+            command_topic=str(ideal.get("command_topic", robot.server.command_topic)),
             sensor_frame=str(ideal.get("sensor_frame", "ft_sensor")),
-            tcp_frame=str(robot["tcp_frame"]),
+            tcp_frame=robot.arm.tcp_frame,
             profile=SpringProfile(anchor=anchor, stiffness=float(profile["stiffness"]),
-                                  d_sc=float(robot_yaml["tool"]["d_sc"]),
+                                  d_sc=robot.tool.d_sc,
                                   noise_std=float(profile["noise_std"])),
             spike_force=float(ideal["spike_force"]),
             faults=faults,
             seed=int(ideal.get("seed", 0)),
+            drift=BiasDrift(direction=direction / np.linalg.norm(direction),
+                            offset=float(drift.get("offset", 0.0)),
+                            rate=float(drift.get("rate", 2.0))),
+            nan_joint=indices["nan_joint"][0],
+            nan_wrench_component=indices["nan_wrench_component"][0],
+            creep_rate=float(ideal.get("creep_rate", 0.2)),
+            max_start_distance=max_start,
         )
-
-
-class TrajectoryFollower:
-    """Joint positions that follow the latest trajectory exactly in time.
-
-    A new command replaces the old one. If its first point is later than its start, the
-    robot moves linearly from where it was when the command arrived (as ros_control's
-    joint_trajectory_controller does).
-    """
-
-    def __init__(self, initial: np.ndarray) -> None:
-        self._hold = np.asarray(initial, dtype=float).copy()
-        self._start = 0.0
-        self._times: np.ndarray | None = None
-        self._joints: np.ndarray | None = None
-
-    def command(self, start: float, times: np.ndarray, joints: np.ndarray, now: float) -> None:
-        """Starts a trajectory: start [s] absolute, times (K,) [s] from start, joints (K, 7)."""
-        times = np.asarray(times, dtype=float)
-        joints = np.asarray(joints, dtype=float)
-        if times.size == 0:
-            raise ValueError("trajectory has no points")
-        if np.any(np.diff(times) < 0.0):
-            raise ValueError(f"trajectory times must not decrease, got {times.tolist()}")
-        current = self.position(now)
-        if times[0] > 0.0:
-            times = np.concatenate([[0.0], times])
-            joints = np.vstack([current, joints])
-        self._hold = current
-        self._start = start
-        self._times = times
-        self._joints = joints
-
-    def position(self, now: float) -> np.ndarray:
-        """(7,) joints [rad] at absolute time now [s]."""
-        if self._times is None or self._joints is None:
-            return self._hold.copy()
-        if now < self._start:
-            return self._hold.copy()
-        return interpolate_joints(self._times, self._joints, now - self._start)

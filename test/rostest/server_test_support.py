@@ -20,6 +20,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from harness_learning import core
 from harness_learning.execution import PathRequest, ServerConfig
+from harness_learning.ideal_robot_model import FAULTS
 from harness_learning.ros import convert
 
 DOWN = np.array([1.0, 0.0, 0.0, 0.0])  # TCP orientation x, y, z, w: fingers pointing down
@@ -28,7 +29,6 @@ PATH_A = np.array([[0.35, 0.00, 0.40], [0.40, 0.05, 0.40], [0.45, 0.00, 0.38],
                    [0.40, -0.05, 0.40]])
 PATH_B = np.array([[0.42, -0.03, 0.36], [0.38, 0.02, 0.38], [0.36, -0.04, 0.41],
                    [0.40, 0.00, 0.42]])
-FAULTS = ("drop_wrench", "freeze_joint_states", "ignore_commands", "force_spike")
 
 
 def goal(positions: np.ndarray, speed: float = 0.25, frame: str = "panda_link0",
@@ -51,6 +51,7 @@ class ServerHarness:
         self.commands: list[tuple[float, JointTrajectory]] = []
         self.wrenches: list[tuple[float, float, np.ndarray]] = []  # receipt, stamp, (6,)
         self.q: np.ndarray | None = None
+        self.joint_log: list[tuple[float, np.ndarray]] = []  # header stamp, (7,) as received
         self.feedback: list[tuple[float, float, float]] = []  # receipt, progress, force
         self._command_sub = rospy.Subscriber(self.config.command_topic, JointTrajectory,
                                              self._on_command, queue_size=100)
@@ -81,7 +82,9 @@ class ServerHarness:
     def _on_joint_state(self, msg: JointState) -> None:
         q = convert.joint_positions(msg, self.config.joint_names)
         with self._lock:
-            self.q = q
+            self.joint_log.append((msg.header.stamp.to_sec(), q))
+            if np.all(np.isfinite(q)):
+                self.q = q
 
     def current_joints(self) -> np.ndarray | None:
         with self._lock:
@@ -116,6 +119,11 @@ class ServerHarness:
         """(header stamp [s], (6,) wrench) of the wrenches stamped at or after t [s]."""
         with self._lock:
             return [(stamp, w) for _, stamp, w in self.wrenches if stamp >= t]
+
+    def joints_since(self, t: float) -> list[tuple[float, np.ndarray]]:
+        """(header stamp [s], (7,) joints) of the joint states stamped at or after t [s]."""
+        with self._lock:
+            return [(stamp, q) for stamp, q in self.joint_log if stamp >= t]
 
     def fault(self, name: str, on: bool) -> None:
         self._faults[name](on)

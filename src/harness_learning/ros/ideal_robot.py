@@ -2,8 +2,13 @@
 
 Subscribes the controller command topic (trajectory_msgs/JointTrajectory); publishes
 /joint_states and /ft_sensor/wrench (frame ft_sensor) from the spring profile of
-harness_learning.ideal_robot_model. Faults are switched with std_srvs/SetBool services
-~drop_wrench, ~freeze_joint_states, ~ignore_commands, ~force_spike.
+harness_learning.ideal_robot_model. Its controller refuses a command with non-finite values
+or whose first point is more than max_start_distance from the arm (logged, the arm goes on).
+Faults are switched with std_srvs/SetBool services ~<fault>, fault in ideal_robot_model.FAULTS:
+drop_wrench, freeze_joint_states, ignore_commands, force_spike, nan_joint_state (NaN in joint
+nan_joint), nan_wrench (NaN in component nan_wrench_component), creep (joint 1 drifts at
+creep_rate, dropping the trajectory, as an arm pushed away), bias_drift (the sensor bias
+bias_drift grows from switch-on).
 
 Parameters (private): the keys of config/robot.yaml and config/ideal_robot.yaml;
 /robot_description (URDF) for the kinematics.
@@ -21,7 +26,9 @@ from std_srvs.srv import SetBool, SetBoolRequest, SetBoolResponse
 from trajectory_msgs.msg import JointTrajectory
 
 from harness_learning import core
+from harness_learning.execution import check_start, quote
 from harness_learning.ideal_robot_model import FAULTS, IdealRobotConfig, TrajectoryFollower
+from harness_learning.robot_config import RobotConfig
 from harness_learning.ros import convert
 
 
@@ -33,6 +40,7 @@ class IdealRobot:
         self._kinematics = core.PandaKinematics(urdf_xml, base_frame, config.tcp_frame)
         self._follower = TrajectoryFollower(config.initial_joints)
         self._faults = dict(config.faults)
+        self._drift_on = 0.0  # [s] rospy time the bias drift was switched on
         self._rng = np.random.default_rng(config.seed)
         self._lock = threading.Lock()
         self._joint_pub = rospy.Publisher("/joint_states", JointState, queue_size=10)
@@ -44,6 +52,8 @@ class IdealRobot:
     def _fault_switch(self, name: str):
         def handle(request: SetBoolRequest) -> SetBoolResponse:
             with self._lock:
+                if name == "bias_drift" and request.data and not self._faults[name]:
+                    self._drift_on = rospy.get_rostime().to_sec()
                 self._faults[name] = bool(request.data)
             rospy.loginfo("ideal_robot: fault %s %s", name, "on" if request.data else "off")
             return SetBoolResponse(success=True, message=f"{name} = {bool(request.data)}")
@@ -58,33 +68,52 @@ class IdealRobot:
             times, joints = convert.joint_trajectory_to_arrays(msg, self._config.joint_names)
             start = msg.header.stamp.to_sec() if not msg.header.stamp.is_zero() else now
             with self._lock:
+                if len(times):  # the controller refuses a trajectory it would jump to
+                    check_start(joints[0], self._follower.position(now), self._config.joint_names,
+                                self._config.max_start_distance)
                 self._follower.command(start, times, joints, now)
-        except ValueError as error:
-            rospy.logerr("ideal_robot: command rejected: %s", error)
+        except ValueError as error:  # GoalError included
+            rospy.logerr("ideal_robot: command rejected: %s", quote(error))
 
-    def _wrench(self, q: np.ndarray, spike: bool) -> np.ndarray:
-        profile = self._config.profile
-        base_from_sensor = self._kinematics.forward_link(q, self._config.sensor_frame)
+    def _wrench(self, q: np.ndarray, faults: dict[str, bool], now: float) -> np.ndarray:
+        cfg = self._config
+        profile = cfg.profile
+        base_from_sensor = self._kinematics.forward_link(q, cfg.sensor_frame)
         p_tcp = self._kinematics.forward(q)[:3, 3]
-        extra = np.array([0.0, 0.0, self._config.spike_force]) if spike else None
+        extra = np.zeros(3)
+        if faults["force_spike"]:
+            extra[2] += cfg.spike_force
+        if faults["bias_drift"]:
+            extra += cfg.drift.force(now - self._drift_on)
         noise = self._rng.normal(0.0, profile.noise_std, 3) if profile.noise_std > 0 else None
-        return profile.wrench(base_from_sensor, p_tcp, extra_force=extra, noise=noise)
+        wrench = profile.wrench(base_from_sensor, p_tcp, extra_force=extra, noise=noise)
+        if faults["nan_wrench"]:
+            wrench[cfg.nan_wrench_component] = np.nan
+        return wrench
 
     def spin(self) -> None:
         """Publishes at wrench_rate; joint states every k-th cycle (k = wrench/joint rate)."""
         cfg = self._config
         every = max(1, round(cfg.wrench_rate / cfg.joint_state_rate))
-        rate = rospy.Rate(max(cfg.wrench_rate, cfg.joint_state_rate))
+        cycle_rate = max(cfg.wrench_rate, cfg.joint_state_rate)
+        rate = rospy.Rate(cycle_rate)
         cycle = 0
         while not rospy.is_shutdown():
             stamp = rospy.get_rostime()
             with self._lock:
-                q = self._follower.position(stamp.to_sec())
                 faults = dict(self._faults)
+                q = self._follower.position(stamp.to_sec())
+                if faults["creep"]:
+                    q = q + np.eye(len(q))[0] * cfg.creep_rate / cycle_rate
+                    self._follower.hold(q)
             if cycle % every == 0 and not faults["freeze_joint_states"]:
-                self._joint_pub.publish(convert.joint_state_msg(cfg.joint_names, q, stamp))
+                published = q.copy()
+                if faults["nan_joint_state"]:
+                    published[cfg.nan_joint] = np.nan
+                self._joint_pub.publish(convert.joint_state_msg(cfg.joint_names, published,
+                                                                stamp))
             if not faults["drop_wrench"]:
-                wrench = self._wrench(q, faults["force_spike"])
+                wrench = self._wrench(q, faults, stamp.to_sec())
                 self._wrench_pub.publish(convert.array_to_wrench(wrench, cfg.sensor_frame, stamp))
             cycle += 1
             try:
@@ -98,9 +127,10 @@ def main() -> None:
     rospy.init_node("ideal_robot")
     params = rospy.get_param("~")
     try:
-        config = IdealRobotConfig.from_dicts(params, params)
+        robot_config = RobotConfig.from_dict(params, rospy.resolve_name("~"))
+        config = IdealRobotConfig.from_config(robot_config, params)
         urdf_xml = rospy.get_param("/robot_description")
-        robot = IdealRobot(config, urdf_xml, str(params["robot"]["base_frame"]))
+        robot = IdealRobot(config, urdf_xml, robot_config.arm.base_frame)
     except (KeyError, ValueError) as error:
         rospy.logfatal("ideal_robot: bad configuration: %s", error)
         raise SystemExit(1) from error

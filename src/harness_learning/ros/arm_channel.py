@@ -1,0 +1,389 @@
+"""ArmChannel: the arm as the learning server node's action servers see it.
+
+One channel per node, shared by ExecutePath (ros/learning_server.py) and MoveTo
+(ros/move_to_server.py): the /joint_states and /ft_sensor/wrench subscribers, the lock, the
+controller command publisher, the tf lookup, the start joints, the tare, sending a trajectory,
+the hold and the execution monitor (cancel, force limit, non-finite samples, stream gaps,
+settle timeout). One motion at a time: a second one is refused while one is executing.
+
+Every incoming sample is checked: a non-finite joint state or wrench (any component) is a
+fault of its stream, handled at once in the subscriber callback: the arm is held at the last
+finite joint state and the motion aborts with a message naming the topic and the component.
+A hold is never built from non-finite or out-of-limit joints. A command is serialised before
+it is published, so no trajectory can break the publisher; a failed publish is reported.
+All times are rospy times [s] (use_sim_time works); joints [rad], wrenches [N, N·m].
+"""
+
+from __future__ import annotations
+
+import io
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import rospy
+import tf2_ros
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from harness_learning.execution import (
+    WRENCH_COMPONENTS,
+    ForceRecorder,
+    GoalError,
+    Plan,
+    ServerConfig,
+    check_plan,
+    check_start,
+    interpolate_joints,
+    joint_error,
+    nonfinite_component,
+    quote,
+    tare_bias,
+    tf2_frame,
+    usable_joints,
+)
+from harness_learning.ros import convert
+
+JOINT_TOPIC = "/joint_states"
+WRENCH_TOPIC = "/ft_sensor/wrench"
+
+
+@dataclass
+class Execution:
+    """State of the motion being executed; guarded by the channel's lock."""
+
+    plan: Plan
+    recorder: ForceRecorder
+    owner: object = None  # the action server the motion belongs to (its preempts stop it)
+    start: float = 0.0  # [s] rospy time the trajectory was published
+    last_wrench: float = 0.0  # [s] rospy time of the latest wrench (or start)
+    commanded: bool = False  # the trajectory went out
+    recording: bool = False  # wrench and joint samples are being collected
+    held: bool = False  # a hold command went out
+    preempted: bool = False
+    stop_message: str | None = None  # set by a callback: force limit, non-finite sample
+    hold_times: list[float] = field(default_factory=list)  # [s] when holds went out
+    joint_times: list[float] = field(default_factory=list)  # [s] stamps of joint states
+    joint_samples: list[np.ndarray] = field(default_factory=list)  # (7,) [rad] measured
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """How a monitored motion ended: status 'succeeded', 'aborted' or 'preempted'."""
+
+    status: str
+    message: str
+    elapsed: float  # [s] from the trajectory's start to the end
+
+
+class ArmChannel:
+    """Subscribers, command publisher, lock, tf, hold, send and monitor; see the module."""
+
+    def __init__(self, config: ServerConfig, kinematics) -> None:
+        self.config = config
+        self.kinematics = kinematics  # core.PandaKinematics (base_frame to tip_frame)
+        self._lower = np.asarray(kinematics.lower, dtype=float)
+        self._upper = np.asarray(kinematics.upper, dtype=float)
+        self._joint_labels = list(config.joint_names)
+        self._lock = threading.Lock()
+        self._q: np.ndarray | None = None  # latest finite joint positions [rad]
+        self._q_time = 0.0  # [s] rospy time the latest finite joint state arrived
+        self._joint_fault: str | None = None  # the latest joint state was not finite
+        self._execution: Execution | None = None
+        self._tare_samples: list[np.ndarray] | None = None  # collecting while not None
+        self._tf_buffer = tf2_ros.Buffer()
+        self._tf_listener = tf2_ros.TransformListener(self._tf_buffer)
+        self._command_pub = self._new_publisher()
+        rospy.Subscriber(JOINT_TOPIC, JointState, self._on_joint_state, queue_size=10)
+        rospy.Subscriber(WRENCH_TOPIC, WrenchStamped, self._on_wrench, queue_size=100,
+                         tcp_nodelay=True)
+
+    def _new_publisher(self) -> rospy.Publisher:
+        return rospy.Publisher(self.config.command_topic, JointTrajectory, queue_size=10)
+
+    # -- subscriber callbacks ----------------------------------------------------------------
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        now = rospy.get_rostime().to_sec()
+        try:
+            q = convert.joint_positions(msg, self.config.joint_names)
+        except (ValueError, IndexError) as error:
+            rospy.logwarn_throttle(5.0, f"learning_server: joint state ignored: {quote(error)}")
+            return
+        bad = nonfinite_component(q, self._joint_labels)
+        stamp = msg.header.stamp.to_sec() if not msg.header.stamp.is_zero() else now
+        with self._lock:
+            execution = self._execution
+            if bad is not None:
+                self._joint_fault = f"non-finite joint state on {JOINT_TOPIC}: {bad}"
+                if execution is not None:
+                    self._fault_locked(execution, self._joint_fault, now)
+                return
+            self._joint_fault = None
+            self._q, self._q_time = q, now
+            if execution is not None and execution.recording:
+                execution.joint_times.append(stamp)
+                execution.joint_samples.append(q)
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        """Records the sample; stops the arm at once on the force limit or a bad sample."""
+        now = rospy.get_rostime().to_sec()
+        wrench = convert.wrench_to_array(msg)
+        with self._lock:
+            if self._tare_samples is not None:
+                stamp = msg.header.stamp.to_sec() if not msg.header.stamp.is_zero() else now
+                self._tare_samples.append((stamp, wrench))
+            execution = self._execution
+            if execution is None or not execution.recording:
+                return
+            execution.last_wrench = now
+            bad = nonfinite_component(wrench, WRENCH_COMPONENTS)
+            if bad is not None:
+                self._fault_locked(execution, f"non-finite wrench on {WRENCH_TOPIC}: {bad}", now)
+                return
+            failure = execution.recorder.add(wrench)
+            if failure is not None:
+                self._fault_locked(execution, failure, now)
+
+    def _fault_locked(self, execution: Execution, message: str, now: float) -> None:
+        """Stops a commanded motion for message (the first one counts); caller holds the lock."""
+        if not execution.commanded or execution.stop_message is not None:
+            return
+        execution.recording = False
+        execution.stop_message = message
+        self._hold_locked(execution, now)
+
+    def preempt(self, owner: object) -> None:
+        """Holds the arm at once when the running motion belongs to owner (its cancel)."""
+        now = rospy.get_rostime().to_sec()
+        with self._lock:
+            execution = self._execution
+            if execution is not None and execution.owner is owner:
+                execution.preempted = True
+                execution.recording = False
+                if execution.commanded:
+                    self._hold_locked(execution, now)
+
+    # -- hold and publish --------------------------------------------------------------------
+
+    def _hold_locked(self, execution: Execution, now: float) -> None:
+        """Commands a single point where the arm is (caller holds the lock).
+
+        The latest joint state when it is fresh, else the planned position at this time, else
+        the last finite joint state; only finite joints within the limits are used.
+        """
+        if execution.held:
+            return
+        fresh = self._q is not None and now - self._q_time <= self.config.joint_state_timeout
+        candidates = [self._q if fresh else None,
+                      interpolate_joints(execution.plan.times, execution.plan.joints,
+                                         now - execution.start),
+                      self._q]
+        q = next((c for c in candidates if usable_joints(c, self._lower, self._upper)), None)
+        execution.held = True
+        if q is None:
+            rospy.logerr("learning_server: no finite joints within the limits to hold at")
+            return
+        msg = convert.joint_trajectory(self.config.joint_names, [self.config.hold_time],
+                                       [np.clip(q, self._lower, self._upper)],
+                                       stamp=rospy.Time.from_sec(now))
+        error = self._publish(msg)
+        if error is not None:
+            rospy.logerr(f"learning_server: hold not sent: {error}")
+            return
+        execution.hold_times.append(now)
+
+    def _publish(self, msg: JointTrajectory) -> str | None:
+        """Serialises msg first (a failure never reaches the publisher), then publishes it.
+
+        Returns the failure text, else None. A failed publish renews the publisher.
+        """
+        try:
+            msg.serialize(io.BytesIO())
+        except Exception as error:  # genpy raises struct, type, value and overflow errors
+            return f"the command cannot be serialised: {quote(error)}"
+        try:
+            self._command_pub.publish(msg)
+        except (rospy.ROSException, rospy.ROSSerializationException) as error:
+            self._command_pub.unregister()
+            self._command_pub = self._new_publisher()
+            return f"publishing on {self.config.command_topic} failed: {quote(error)}"
+        return None
+
+    # -- before a motion ---------------------------------------------------------------------
+
+    def lookup(self, frame: str) -> np.ndarray:
+        """(4, 4) T_base_frame from tf (a tf1-style leading slash dropped); LookupError."""
+        try:
+            transform = self._tf_buffer.lookup_transform(
+                tf2_frame(self.config.base_frame), tf2_frame(frame), rospy.Time(0),
+                rospy.Duration.from_sec(self.config.tf_timeout))
+        except (tf2_ros.LookupException, tf2_ros.ConnectivityException,
+                tf2_ros.ExtrapolationException, tf2_ros.InvalidArgumentException,
+                tf2_ros.TransformException) as error:
+            raise LookupError(quote(error)) from error
+        return convert.transform_to_matrix(transform)
+
+    def start_joints(self) -> np.ndarray:
+        """(7,) [rad] the latest joint state; GoalError when none, stale or not finite."""
+        now = rospy.get_rostime().to_sec()
+        with self._lock:
+            q, q_time, fault = self._q, self._q_time, self._joint_fault
+        if fault is not None:
+            raise GoalError(fault)
+        if q is None:
+            raise GoalError(f"no {JOINT_TOPIC} received yet; cannot plan from the current state")
+        if now - q_time > self.config.joint_state_timeout:
+            raise GoalError(f"joint states stale: last {JOINT_TOPIC} {now - q_time:.3f} s ago > "
+                            f"joint_state_timeout {self.config.joint_state_timeout} s")
+        return q.copy()
+
+    def require_controller(self) -> None:
+        """GoalError when nobody subscribes the command topic."""
+        if self._command_pub.get_num_connections() == 0:
+            raise GoalError(f"no controller subscribes {self.config.command_topic}")
+
+    def tare(self, preempted: Callable[[], bool]) -> np.ndarray:
+        """(6,) [N, N·m] mean of the wrenches stamped within config.tare_window [s] from now:
+        the bias. The arm must be at rest (nothing executing).
+
+        Waits for the window to pass and for a sample stamped after it (at most
+        sensor_timeout more), so late deliveries count and earlier ones do not. GoalError
+        when no sample came, one was not finite, or preempted() became true.
+        """
+        cfg = self.config
+        with self._lock:
+            self._tare_samples = []
+        begin = rospy.get_rostime().to_sec()
+        end = begin + cfg.tare_window
+        try:
+            while not rospy.is_shutdown():
+                now = rospy.get_rostime().to_sec()
+                with self._lock:
+                    latest = self._tare_samples[-1][0] if self._tare_samples else -np.inf
+                if (now >= end and latest >= end) or now > end + cfg.sensor_timeout:
+                    break
+                if preempted():
+                    raise GoalError("preempted during the tare")
+                rospy.sleep(min(0.01, cfg.tare_window))
+        finally:
+            with self._lock:
+                samples, self._tare_samples = self._tare_samples, None
+        window = [w for stamp, w in samples if begin <= stamp < end]
+        try:
+            return tare_bias(np.array(window).reshape(-1, 6))
+        except GoalError as error:
+            raise GoalError(f"{error} ({WRENCH_TOPIC})") from error
+
+    # -- the motion --------------------------------------------------------------------------
+
+    def send(self, execution: Execution, cause: str = "the goal") -> None:
+        """Publishes execution.plan as one JointTrajectory stamped now and makes it the
+        running motion (its samples are recorded from here on).
+
+        GoalError, nothing sent, when: another motion runs, the plan is not finite or lasts
+        over max_duration (cause names what set it), its first point is over
+        max_start_distance from the current joints, or the command fails to go out.
+        """
+        cfg = self.config
+        check_plan(execution.plan, cfg.max_duration, cause)
+        try:
+            trajectory = convert.joint_trajectory(cfg.joint_names, execution.plan.times,
+                                                  execution.plan.joints)
+        except (ValueError, OverflowError, TypeError) as error:
+            raise GoalError(f"the trajectory cannot be built: {quote(error)}") from error
+        with self._lock:
+            if self._execution is not None:
+                raise GoalError("busy: another motion is executing")
+            if self._q is None:
+                raise GoalError(f"no {JOINT_TOPIC} received yet")
+            check_start(execution.plan.joints[0], self._q, cfg.joint_names,
+                        cfg.max_start_distance)
+            stamp = rospy.get_rostime()
+            trajectory.header.stamp = stamp
+            error = self._publish(trajectory)
+            if error is not None:
+                raise GoalError(error)
+            execution.start = execution.last_wrench = stamp.to_sec()
+            execution.commanded = execution.recording = True
+            self._execution = execution
+
+    def release(self, execution: Execution) -> None:
+        """Ends execution as the running motion (after its monitor returned)."""
+        with self._lock:
+            if self._execution is execution:
+                self._execution = None
+
+    def stop(self, execution: Execution) -> None:
+        """Stops recording and holds the arm."""
+        with self._lock:
+            execution.recording = False
+            self._hold_locked(execution, rospy.get_rostime().to_sec())
+
+    def monitor(self, execution: Execution, preempt_requested: Callable[[], bool],
+                feedback: Callable[[float, float], None]) -> Outcome:
+        """Follows the motion until success, a failure or a cancel; every stop holds first.
+
+        feedback(progress 0..1, contact force [N]) is called at config.feedback_rate.
+        """
+        cfg = self.config
+        rate = rospy.Rate(cfg.monitor_rate)
+        next_feedback = execution.start
+        while True:
+            now = rospy.get_rostime().to_sec()
+            requested = preempt_requested()
+            with self._lock:
+                stop_message = execution.stop_message
+                preempted = execution.preempted or requested
+                q, q_time = self._q, max(self._q_time, execution.start)
+                wrench_gap = now - execution.last_wrench
+                force = execution.recorder.latest
+            elapsed = now - execution.start
+            if preempted:
+                self.stop(execution)
+                return Outcome("preempted", "preempted: the arm was stopped", elapsed)
+            failure = stop_message or self._gap_failure(now, q_time, wrench_gap)
+            error = joint_error(q, execution.plan.joints[-1]) if q is not None else float("inf")
+            duration = execution.plan.duration
+            if failure is None and elapsed >= duration and error <= cfg.joint_tolerance:
+                with self._lock:
+                    execution.recording = False
+                return Outcome("succeeded", "", elapsed)
+            if failure is None and elapsed > duration + cfg.settle_time:
+                failure = (f"timeout: final point not reached within {elapsed:.2f} s "
+                           f"(trajectory {duration:.2f} s + settle_time {cfg.settle_time} s); "
+                           f"largest joint error {error:.4f} rad > joint_tolerance "
+                           f"{cfg.joint_tolerance} rad")
+            if failure is not None:
+                self.stop(execution)
+                rospy.logwarn(f"learning_server: {failure}")
+                return Outcome("aborted", failure, elapsed)
+            if now >= next_feedback:
+                feedback(float(min(1.0, elapsed / duration)) if duration > 0 else 1.0, force)
+                next_feedback = now + 1.0 / cfg.feedback_rate
+            try:
+                rate.sleep()
+            except rospy.ROSTimeMovedBackwardsException:
+                continue
+            except rospy.ROSInterruptException:
+                self.stop(execution)
+                return Outcome("aborted", "learning_server shut down during the motion", elapsed)
+
+    def _gap_failure(self, now: float, q_time: float, wrench_gap: float) -> str | None:
+        cfg = self.config
+        if wrench_gap > cfg.sensor_timeout:
+            return (f"sensor timeout: no wrench on {WRENCH_TOPIC} for {wrench_gap:.3f} s > "
+                    f"sensor_timeout {cfg.sensor_timeout} s")
+        if now - q_time > cfg.joint_state_timeout:
+            return (f"joint states stale: no {JOINT_TOPIC} for {now - q_time:.3f} s > "
+                    f"joint_state_timeout {cfg.joint_state_timeout} s")
+        return None
+
+    def joint_record(self, execution: Execution) -> tuple[np.ndarray, np.ndarray]:
+        """(N,) [s] from the trajectory's start and (N, 7) [rad]: the measured joint states."""
+        with self._lock:
+            times = np.array(execution.joint_times, dtype=float) - execution.start
+            joints = np.array(execution.joint_samples, dtype=float).reshape(-1, 7)
+        return times, joints

@@ -1,0 +1,68 @@
+"""Measured waypoint passes: when the arm went through each waypoint of a path.
+
+ROS-free; used by the learning server (ExecutePath result.waypoint_times) and the simulation
+runner, and re-exported by harness_learning.execution. Units: s, rad.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def measured_waypoint_times(times: np.ndarray, joints: np.ndarray,
+                            waypoint_joints: np.ndarray, tolerance: float = 1e-4) -> np.ndarray:
+    """(M,) [s] when the measured arm passed each waypoint, in the clock of times.
+
+    times (N,) [s] rising, joints (N, 7) [rad] the measured joint states, waypoint_joints
+    (M, 7) [rad] the planned configuration of each waypoint, in path order. The passes are
+    the monotone sequence of samples closest (Euclidean, summed over the waypoints) to the
+    waypoints, so a path that comes back near a waypoint is not matched out of order; the
+    earliest sample within tolerance [rad] of the closest wins (the arm resting at the end,
+    with encoder noise). Each pass is refined to the closest point on the segments to the
+    neighbouring samples, linear in time.
+    """
+    times = np.asarray(times, dtype=float).reshape(-1)
+    if times.size == 0:
+        raise ValueError("measured_waypoint_times needs at least one joint sample")
+    joints = np.asarray(joints, dtype=float).reshape(times.size, -1)
+    targets = np.asarray(waypoint_joints, dtype=float).reshape(-1, joints.shape[1])
+    distance = np.linalg.norm(joints[None, :, :] - targets[:, None, :], axis=2)  # (M, N)
+    cost = distance[0].copy()
+    best_before = []  # per waypoint: (N,) index of the cheapest earlier sample
+    for m in range(1, targets.shape[0]):
+        index = _running_argmin(cost, tolerance)
+        best_before.append(index)
+        cost = distance[m] + cost[index]
+    passes = [int(np.flatnonzero(cost <= cost.min() + tolerance)[0])]
+    for index in reversed(best_before):
+        passes.append(int(index[passes[-1]]))
+    passes.reverse()
+    return np.array([_refined_time(times, joints, targets[m], i) for m, i in enumerate(passes)])
+
+
+def _running_argmin(values: np.ndarray, tolerance: float) -> np.ndarray:
+    """(N,) for every i the index of the minimum of values[:i + 1], an earlier one kept
+    unless a later one is lower by more than tolerance."""
+    index = np.zeros(values.size, dtype=int)
+    for i in range(1, values.size):
+        best = index[i - 1]
+        index[i] = i if values[i] < values[best] - tolerance else best
+    return index
+
+
+def _refined_time(times: np.ndarray, joints: np.ndarray, target: np.ndarray, i: int) -> float:
+    """[s] time of the point closest to target on the segments from sample i to i ± 1."""
+    best_time = float(times[i])
+    best = float(np.linalg.norm(joints[i] - target))
+    for j in (i - 1, i + 1):
+        if not 0 <= j < times.size:
+            continue
+        step = joints[j] - joints[i]
+        span = float(step @ step)
+        if span <= 0.0:
+            continue
+        alpha = min(1.0, max(0.0, float((target - joints[i]) @ step) / span))
+        gap = float(np.linalg.norm(joints[i] + alpha * step - target))
+        if gap < best - 1e-12:
+            best, best_time = gap, float(times[i] + alpha * (times[j] - times[i]))
+    return best_time

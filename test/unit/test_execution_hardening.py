@@ -1,0 +1,180 @@
+"""The learning server's guards (derived bounds, start distance, holds, tare, quoting) and the
+measured waypoint passes, without ROS."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from harness_learning import core
+from harness_learning.execution import (
+    ForceRecorder,
+    GoalError,
+    PathRequest,
+    Plan,
+    ServerConfig,
+    check_plan,
+    check_start,
+    measured_waypoint_times,
+    nonfinite_component,
+    plan_path,
+    quote,
+    tare_bias,
+    tf2_frame,
+    usable_joints,
+    validate_path,
+)
+from harness_learning.ideal_robot_model import BiasDrift, IdealRobotConfig
+from harness_learning.robot_config import RobotConfig
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+ROBOT_YAML = yaml.safe_load((CONFIG / "robot.yaml").read_text())
+CFG = ServerConfig.from_dict(ROBOT_YAML)
+DOWN = np.array([1.0, 0.0, 0.0, 0.0])
+GOOD = np.array([[0.40, 0.00, 0.30], [0.45, 0.05, 0.30], [0.50, 0.00, 0.25]])
+READY = np.array(ROBOT_YAML["robot"]["ready_pose"])
+
+
+def request(positions=GOOD, speed=0.1, frame="panda_link0") -> PathRequest:
+    return PathRequest(frame=frame, positions=np.asarray(positions, dtype=float),
+                       orientation=DOWN, speed=speed)
+
+
+@pytest.fixture(scope="module")
+def kinematics():
+    from harness_learning.robot_description import urdf_xml
+
+    return core.PandaKinematics(urdf_xml(), CFG.base_frame, CFG.tip_frame)
+
+
+def test_config_reads_the_new_server_bounds_and_the_tare() -> None:
+    assert CFG.max_duration == 600.0 and CFG.max_waypoints == 1000
+    assert CFG.max_start_distance == 0.02 and CFG.tare and CFG.tare_window == 0.2
+    broken = yaml.safe_load((CONFIG / "robot.yaml").read_text())
+    broken["server"]["tare"]["window"] = 0.0
+    with pytest.raises(ValueError, match="server.tare.window must be a finite number > 0"):
+        ServerConfig.from_dict(broken)
+
+
+@pytest.mark.parametrize("speed", [1e-300, 1e-320, 1e-5])
+def test_a_tiny_speed_is_refused_naming_the_speed_and_the_duration(speed) -> None:
+    with pytest.raises(GoalError, match=rf"path.speed is {speed:g} m/s: the path's 0.1573 m "
+                                        r"take at least .* s > max_duration 600 s"):
+        validate_path(request(speed=speed), CFG)
+
+
+def test_a_plan_over_max_duration_or_not_finite_is_refused(kinematics) -> None:
+    checked = validate_path(request(speed=0.001), CFG)  # 347 s from the ready pose: within 600 s
+    plan = plan_path(kinematics, READY, checked, CFG.cartesian_step, max_duration=600.0)
+    with pytest.raises(GoalError, match=r"path.speed 0.001 m/s gives a planned duration of "
+                                        r"\d+.\d s > max_duration 100 s"):
+        plan_path(kinematics, READY, checked, CFG.cartesian_step, max_duration=100.0)
+    broken = Plan(times=np.array([0.0, np.inf]), joints=plan.joints[:2],
+                  positions=plan.positions[:2], waypoint_indices=np.array([0, 1]))
+    with pytest.raises(GoalError, match="planned duration of inf s; a finite plan"):
+        check_plan(broken, 600.0, "the transit")
+
+
+def test_too_many_waypoints_are_refused() -> None:
+    many = np.tile(GOOD[0], (CFG.max_waypoints + 1, 1))
+    with pytest.raises(GoalError, match=r"path.waypoints has 1001 points; at most max_waypoints"):
+        validate_path(request(positions=many), CFG)
+
+
+def test_a_tf1_frame_is_the_base_and_long_names_are_quoted_short() -> None:
+    checked = validate_path(request(frame="/panda_link0"), CFG)
+    np.testing.assert_array_equal(checked.positions, GOOD)
+    assert tf2_frame("/board") == "board"
+    name = "x" * 100_000
+    with pytest.raises(GoalError) as error:
+        validate_path(request(frame=name), CFG, lambda f: (_ for _ in ()).throw(LookupError(f)))
+    assert len(str(error.value)) < 700 and "(100000 characters)" in str(error.value)
+    assert quote("\udcff") == "\\udcff"  # a lone surrogate cannot break serialisation
+
+
+def test_the_start_check_names_both_joint_vectors() -> None:
+    check_start(READY, READY + 0.01, CFG.joint_names, 0.02)
+    far = READY.copy()
+    far[2] += 0.3
+    with pytest.raises(GoalError, match=r"first point \(0.0000, -0.7850, 0.3000.*\) rad is "
+                                        r"0.3000 rad \(panda_joint3\) from the current joints "
+                                        r"\(0.0000, -0.7850, 0.0000.*max_start_distance 0.02"):
+        check_start(far, READY, CFG.joint_names, 0.02)
+
+
+def test_usable_joints_are_finite_and_within_the_limits(kinematics) -> None:
+    lower, upper = np.asarray(kinematics.lower), np.asarray(kinematics.upper)
+    assert usable_joints(READY, lower, upper)
+    assert not usable_joints(None, lower, upper)
+    bad = READY.copy()
+    bad[3] = np.nan
+    assert not usable_joints(bad, lower, upper)
+    bad[3] = 0.5  # panda_joint4 must stay below -0.0698 rad
+    assert not usable_joints(bad, lower, upper)
+
+
+def test_the_tare_is_the_mean_and_refuses_a_non_finite_sample() -> None:
+    samples = np.array([[1.0, 2.0, 3.0, 0.1, 0.2, 0.3], [3.0, 2.0, 1.0, 0.3, 0.2, 0.1]])
+    np.testing.assert_allclose(tare_bias(samples), [2.0, 2.0, 2.0, 0.2, 0.2, 0.2])
+    samples[1, 4] = np.inf
+    with pytest.raises(GoalError, match=r"tare: non-finite wrench torque.y = inf"):
+        tare_bias(samples)
+    with pytest.raises(GoalError, match="no wrench sample came"):
+        tare_bias(np.zeros((0, 6)))
+    assert nonfinite_component(np.array([0.0, np.nan]), ["a", "b"]) == "b = nan"
+
+
+def test_the_recorder_subtracts_the_bias_and_refuses_a_non_finite_wrench() -> None:
+    bias = np.array([0.0, 0.0, 2.0, 0.0, 0.0, 0.0])
+    recorder = ForceRecorder(0.09, 60.0, core, bias=bias)
+    assert recorder.add(np.array([0.0, 0.0, 5.0, 0.0, 0.0, 0.0])) is None
+    assert recorder.latest == pytest.approx(3.0)
+    assert recorder.add(np.array([np.nan, 0, 0, 0, 0, 0])) == "non-finite wrench: force.x = nan"
+    assert len(recorder) == 1
+    np.testing.assert_array_equal(ForceRecorder(0.09, 60.0, core).bias, np.zeros(6))
+
+
+def uneven_motion(waypoints: np.ndarray, durations: list[float], rate: float = 200.0):
+    """Samples (times, joints) of a piecewise-linear joint motion through waypoints (M, 7)
+    with the given segment durations [s], resting 0.3 s at the end."""
+    knots = np.concatenate([[0.0], np.cumsum(durations)])
+    times = np.arange(0.0, knots[-1] + 0.3, 1.0 / rate)
+    joints = np.array([[np.interp(t, knots, waypoints[:, j]) for j in range(7)] for t in times])
+    return times, joints, knots
+
+
+def test_measured_passes_follow_uneven_speed_and_return_to_a_waypoint_in_order() -> None:
+    rng = np.random.default_rng(4)
+    waypoints = READY + rng.normal(0.0, 0.2, (5, 7))
+    waypoints[3] = waypoints[1] + 1e-3  # the path comes back near waypoint 1
+    durations = [0.2, 1.7, 0.35, 0.9]  # uneven speed along the path
+    times, joints, knots = uneven_motion(waypoints, durations)
+    passes = measured_waypoint_times(times, joints, waypoints)
+    assert passes.shape == (5,)
+    np.testing.assert_allclose(passes, knots, atol=1e-6)
+    # samples late by 0.1 s and noisy: the passes move with them
+    noisy = joints + rng.normal(0.0, 2e-5, joints.shape)  # encoder noise
+    late = measured_waypoint_times(times + 0.1, noisy, waypoints)
+    np.testing.assert_allclose(late, knots + 0.1, atol=0.006)
+
+
+def test_measured_passes_take_the_first_arrival_at_a_resting_end() -> None:
+    waypoints = np.array([READY, READY + 0.1])
+    times, joints, _ = uneven_motion(waypoints, [1.0])
+    passes = measured_waypoint_times(times, joints, waypoints)
+    np.testing.assert_allclose(passes, [0.0, 1.0], atol=1e-9)
+    with pytest.raises(ValueError, match="at least one joint sample"):
+        measured_waypoint_times(np.zeros(0), np.zeros((0, 7)), waypoints)
+
+
+def test_ideal_robot_config_reads_the_drift_and_the_fault_components() -> None:
+    ideal = yaml.safe_load((CONFIG / "ideal_robot.yaml").read_text())
+    config = IdealRobotConfig.from_config(RobotConfig.from_dict(ROBOT_YAML), ideal)
+    assert not config.faults["bias_drift"] and config.drift.rate == 2.0
+    assert config.nan_joint == 3 and config.nan_wrench_component == 0
+    drift = BiasDrift(direction=np.array([0.0, 0.0, 1.0]), offset=1.0, rate=2.0)
+    np.testing.assert_allclose(drift.force(30.0), [0.0, 0.0, 2.0])
+    ideal["nan_wrench_component"] = 6
+    with pytest.raises(ValueError, match=r"nan_wrench_component must be in 0..5, got 6"):
+        IdealRobotConfig.from_config(RobotConfig.from_dict(ROBOT_YAML), ideal)
