@@ -192,3 +192,15 @@ def test_mask_round_trip_drops_row_padding_and_refuses_colour() -> None:
                                     data=mask.tobytes()))
     with pytest.raises(ValueError, match="mask encoding must be mono8, got 'bgr8'"):
         convert.mask_to_array(convert.bgr_to_image(_picture(), "top_camera"))
+
+
+def test_camera_info_round_trip_of_an_ideal_pinhole() -> None:
+    k = np.array([[600.0, 0.0, 320.0], [0.0, 600.0, 240.0], [0.0, 0.0, 1.0]])
+    msg = convert.camera_info_msg(640, 480, k, "wrist_camera_optical", rospy.Time(6))
+    assert (msg.width, msg.height, msg.header.frame_id) == (640, 480, "wrist_camera_optical")
+    assert msg.P[3] == 0.0 and msg.P[2] == 320.0
+    back, dist = convert.camera_info_to_arrays(msg)
+    np.testing.assert_array_equal(back, k)
+    np.testing.assert_array_equal(dist, np.zeros(5))
+    msg.D = []
+    assert convert.camera_info_to_arrays(msg)[1] is None

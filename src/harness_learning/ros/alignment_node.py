@@ -177,8 +177,7 @@ class AlignmentNode:
                 sub.unregister()
         if self._info is None or len(fresh) < n:
             raise AlignmentError("shut down while capturing")
-        k = np.asarray(self._info.K, dtype=float).reshape(3, 3)
-        dist = np.asarray(self._info.D, dtype=float) if self._info.D else None
+        k, dist = convert.camera_info_to_arrays(self._info)
         poses, errors = [], []
         for i, image in enumerate(fresh[:n]):
             q = self._joints_at(image.header.stamp.to_sec())

@@ -25,7 +25,7 @@ from geometry_msgs.msg import (
     Wrench,
     WrenchStamped,
 )
-from sensor_msgs.msg import Image, JointState
+from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -285,3 +285,25 @@ def mask_to_image(mask: np.ndarray, header: Header | None = None) -> Image:
     if header is not None:
         msg.header = header
     return msg
+
+
+def camera_info_msg(width: int, height: int, camera_matrix: np.ndarray, frame_id: str,
+                    stamp: rospy.Time | None = None) -> CameraInfo:
+    """Ideal pinhole CameraInfo: image size [px], intrinsics K (3, 3) [px], no distortion
+    (plumb_bob, D = 0), R = I, P = [K | 0]."""
+    k = np.asarray(camera_matrix, dtype=float).reshape(3, 3)
+    msg = CameraInfo()
+    msg.header = _header(frame_id, stamp)
+    msg.width, msg.height = int(width), int(height)
+    msg.distortion_model = "plumb_bob"
+    msg.D = [0.0] * 5
+    msg.K = k.reshape(-1).tolist()
+    msg.R = np.eye(3).reshape(-1).tolist()
+    msg.P = np.hstack((k, np.zeros((3, 1)))).reshape(-1).tolist()
+    return msg
+
+
+def camera_info_to_arrays(msg: CameraInfo) -> tuple[np.ndarray, np.ndarray | None]:
+    """CameraInfo -> (K (3, 3) [px], distortion coefficients D (n,) or None when D is empty)."""
+    k = np.asarray(msg.K, dtype=float).reshape(3, 3)
+    return k, (np.asarray(msg.D, dtype=float) if len(msg.D) else None)
