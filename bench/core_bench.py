@@ -1,26 +1,44 @@
 """Benchmarks of the C++ core, measured side by side in one run.
 
-1. Force resampling (DESIGN §7) of 10 k and 100 k samples to N_r = 1000: core.resample_forces
-   against a vectorised numpy implementation (reshape + mean), with the time ratio.
-2. Inverse kinematics: median time per solve and success rate over random reachable TCP poses
-   (FK of random joint vectors within the limits), each solve seeded from the ready pose of
-   config/robot.yaml, not from the answer.
+1. Force resampling (DESIGN §7, equal bins) of N_s samples to N_r = 1000: core.resample_forces
+   against a vectorised numpy implementation (np.add.reduceat over the bin edges).
+2. Inverse kinematics on TRAC-IK's protocol (trac_ik_examples/src/ik_tests.cpp): random reachable
+   poses (FK of uniformly random joints within the limits), every solve seeded at the
+   joint-limit midpoint, a 5 ms budget per solve, success at 1e-5 m and 1e-5 rad. Two solvers
+   on the same poses in the same run:
+   - core: PandaKinematics.inverse with config/robot.yaml's kinematics settings;
+   - KDL: PyKDL's ChainIkSolverPos_NR_JL (pinv velocity solver, eps = 1e-5, one Newton step per
+     call, called again from its last answer until it converges or the budget is spent, as
+     TRAC-IK's test does), on a KDL chain built from the modified DH table of DESIGN.md and
+     the tool offsets of robot.yaml (its FK is checked against the core's first).
+   Success is not the solver's own claim: every answer is checked by an independent numpy FK
+   of the same DH table (position error norm [m], rotation angle [rad]) and must be within the
+   joint limits. Times are wall clock around the Python call (the KDL loop's Python overhead,
+   about 1 us per step, is inside its time).
 
-Run: python bench/core_bench.py [--ik-poses 10000]
+Run: python bench/core_bench.py [--ik-poses 10000] [--seed 0]
 """
 
 from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
+from dataclasses import dataclass, field
 
 import numpy as np
-import yaml
 
 from harness_learning import core
+from harness_learning.robot_config import ToolConfig, default_robot_config
+from harness_learning.robot_description import panda_kinematics
 
-ROBOT_YAML = Path(__file__).resolve().parents[1] / "config" / "robot.yaml"
+# Modified (Craig) DH table of the Panda (DESIGN.md "Robot facts") and the flange offset [m, rad].
+DH_A = (0.0, 0.0, 0.0, 0.0825, -0.0825, 0.0, 0.088)
+DH_D = (0.333, 0.0, 0.316, 0.0, 0.384, 0.0, 0.0)
+DH_ALPHA = (0.0, -np.pi / 2, np.pi / 2, np.pi / 2, -np.pi / 2, np.pi / 2, np.pi / 2)
+FLANGE_D = 0.107
+POSITION_TOLERANCE = 1e-5  # [m]
+ORIENTATION_TOLERANCE = 1e-5  # [rad]
+TIME_LIMIT = 0.005  # [s] per solve (TRAC-IK's protocol)
 
 
 def numpy_resample(forces: np.ndarray, n_r: int = 1000) -> np.ndarray:
@@ -31,7 +49,7 @@ def numpy_resample(forces: np.ndarray, n_r: int = 1000) -> np.ndarray:
 
 
 def per_call(fn, arg: np.ndarray, repeats: int = 7, min_time: float = 0.2) -> float:
-    """Best-of-`repeats` time per call [s], each repeat looping for ≥ min_time."""
+    """Best-of-`repeats` time per call [s], each repeat looping for ≥ min_time / 10."""
     n = 1
     while True:
         t0 = time.perf_counter()
@@ -50,9 +68,9 @@ def per_call(fn, arg: np.ndarray, repeats: int = 7, min_time: float = 0.2) -> fl
 
 
 def bench_resampling(rng: np.random.Generator) -> None:
-    print("== resample_forces to N_r = 1000 (best of 7, per call)")
+    print("== resample_forces to N_r = 1000, equal bins (best of 7, per call)")
     print(f"{'N_s':>8} {'C++ [us]':>10} {'numpy [us]':>11} {'numpy/C++':>10}")
-    for n_s in (10_000, 100_000):
+    for n_s in (2_999, 10_000, 100_000):
         forces = rng.uniform(0.0, 20.0, size=n_s)
         np.testing.assert_allclose(core.resample_forces(forces), numpy_resample(forces), rtol=1e-12)
         t_cpp = per_call(core.resample_forces, forces)
@@ -60,56 +78,196 @@ def bench_resampling(rng: np.random.Generator) -> None:
         print(f"{n_s:>8} {t_cpp * 1e6:>10.1f} {t_np * 1e6:>11.1f} {t_np / t_cpp:>10.2f}")
 
 
-def rotation_error(a: np.ndarray, b: np.ndarray) -> float:
-    """Angle [rad] of the rotation between the rotation parts of two 4x4 poses."""
-    c = (np.trace(a[:3, :3].T @ b[:3, :3]) - 1.0) / 2.0
-    return float(np.arccos(np.clip(c, -1.0, 1.0)))
+def dh(a: float, d: float, alpha: float, theta: float) -> np.ndarray:
+    """Craig's modified DH transform RotX(alpha) TransX(a) RotZ(theta) TransZ(d)."""
+    ca, sa, ct, st = np.cos(alpha), np.sin(alpha), np.cos(theta), np.sin(theta)
+    return np.array([[ct, -st, 0.0, a],
+                     [st * ca, ct * ca, -sa, -d * sa],
+                     [st * sa, ct * sa, ca, d * ca],
+                     [0.0, 0.0, 0.0, 1.0]])
+
+
+def dh_fk(q: np.ndarray, tool: ToolConfig) -> np.ndarray:
+    """(4, 4) TCP pose in panda_link0 from the DH table and the tool offsets: the checker."""
+    t = np.eye(4)
+    for i in range(7):
+        t = t @ dh(DH_A[i], DH_D[i], DH_ALPHA[i], q[i])
+    t = t @ dh(0.0, FLANGE_D, 0.0, 0.0)
+    t = t @ dh(0.0, tool.ft_sensor_thickness, 0.0, tool.flange_to_sensor_yaw)
+    return t @ dh(0.0, tool.tcp_depth, 0.0, 0.0)
+
+
+def pose_errors(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """(position error norm [m], rotation angle [rad]) between two 4x4 poses."""
+    r = a[:3, :3].T @ b[:3, :3]
+    sin = 0.5 * np.linalg.norm([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    angle = float(np.arctan2(sin, (np.trace(r) - 1.0) / 2.0))
+    return float(np.linalg.norm(a[:3, 3] - b[:3, 3])), angle
+
+
+class KdlSolver:
+    """ChainIkSolverPos_NR_JL on a chain built from the DH table, run as TRAC-IK's test does."""
+
+    def __init__(self, tool: ToolConfig, lower: np.ndarray, upper: np.ndarray, eps: float):
+        import PyKDL  # Debian python3-pykdl (scripts/apt-packages.txt)
+
+        self.kdl = kdl = PyKDL
+        chain = kdl.Chain()
+        for i in range(7):  # RotX(alpha) TransX(a) fixed, then RotZ(q) TransZ(d)
+            fixed = kdl.Frame(kdl.Rotation.RotX(DH_ALPHA[i]), kdl.Rotation.RotX(DH_ALPHA[i])
+                              * kdl.Vector(DH_A[i], 0.0, 0.0))
+            chain.addSegment(kdl.Segment(kdl.Joint(kdl.Joint.Fixed), fixed))
+            chain.addSegment(kdl.Segment(kdl.Joint(kdl.Joint.RotZ),
+                                         kdl.Frame(kdl.Vector(0.0, 0.0, DH_D[i]))))
+        tool_z = FLANGE_D + tool.ft_sensor_thickness + tool.tcp_depth
+        chain.addSegment(kdl.Segment(kdl.Joint(kdl.Joint.Fixed), kdl.Frame(
+            kdl.Rotation.RotZ(tool.flange_to_sensor_yaw), kdl.Vector(0.0, 0.0, tool_z))))
+        self.chain = chain
+        self.lower, self.upper = self._array(lower), self._array(upper)
+        self.fk = kdl.ChainFkSolverPos_recursive(chain)
+        self.vel = kdl.ChainIkSolverVel_pinv(chain)
+        self.ik = kdl.ChainIkSolverPos_NR_JL(chain, self.lower, self.upper, self.fk, self.vel,
+                                             1, eps)
+
+    def _array(self, values: np.ndarray):
+        out = self.kdl.JntArray(len(values))
+        for j, v in enumerate(values):
+            out[j] = float(v)
+        return out
+
+    def _frame(self, t: np.ndarray):
+        kdl = self.kdl
+        rot = kdl.Rotation(*(float(v) for v in t[:3, :3].reshape(-1)))
+        return kdl.Frame(rot, kdl.Vector(*(float(v) for v in t[:3, 3])))
+
+    def forward(self, q: np.ndarray) -> np.ndarray:
+        frame = self.kdl.Frame()
+        self.fk.JntToCart(self._array(q), frame)
+        t = np.eye(4)
+        for r in range(3):
+            t[r, 3] = frame.p[r]
+            for c in range(3):
+                t[r, c] = frame.M[r, c]
+        return t
+
+    def solve(self, target: np.ndarray, seed: np.ndarray, time_limit: float
+              ) -> tuple[bool, np.ndarray]:
+        """(claimed success, joints [rad]): one NR step per call from the last answer."""
+        goal = self._frame(target)
+        q_in, q_out = self._array(seed), self._array(seed)
+        t0 = time.perf_counter()
+        while True:
+            rc = self.ik.CartToJnt(q_in, goal, q_out)
+            if rc >= 0 or time.perf_counter() - t0 >= time_limit:
+                break
+            q_in, q_out = q_out, q_in
+        return rc >= 0, np.array([q_out[j] for j in range(q_out.rows())])
+
+
+@dataclass
+class IkTally:
+    """Wall and CPU solve times [s], claimed and verified successes, worst verified errors
+    [m, rad], and the failures' causes (the core's error messages)."""
+
+    name: str
+    times: list[float] = field(default_factory=list)
+    cpu: list[float] = field(default_factory=list)
+    claimed: int = 0
+    verified: int = 0
+    worst: tuple[float, float] = (0.0, 0.0)
+    timed_out: int = 0
+
+    def add(self, seconds: tuple[float, float], claimed: bool, q: np.ndarray | None,
+            target: np.ndarray, tool: ToolConfig, lower: np.ndarray, upper: np.ndarray) -> None:
+        self.times.append(seconds[0])
+        self.cpu.append(seconds[1])
+        if not claimed or q is None:
+            return
+        self.claimed += 1
+        pos, rot = pose_errors(dh_fk(q, tool), target)
+        within = bool(np.all(q >= lower - 1e-12) and np.all(q <= upper + 1e-12))
+        if pos <= POSITION_TOLERANCE and rot <= ORIENTATION_TOLERANCE and within:
+            self.verified += 1
+            self.worst = (max(self.worst[0], pos), max(self.worst[1], rot))
+
+    def row(self, n: int) -> str:
+        t = np.asarray(self.times) * 1e3
+        ok, claimed = 100.0 * self.verified / n, 100.0 * self.claimed / n
+        return (f"{self.name:<30} {ok:>7.2f} {claimed:>8.2f}"
+                f" {np.median(t):>8.3f} {np.percentile(t, 90):>8.3f} {t.max():>8.3f}"
+                f" {np.median(self.cpu) * 1e3:>8.3f}"
+                f" {self.worst[0] * 1e6:>7.2f} {self.worst[1] * 1e6:>7.2f}")
+
+
+def check_fk_agreement(kin, kdl_solver: KdlSolver | None, tool: ToolConfig,
+                       rng: np.random.Generator) -> None:
+    """Largest FK differences core vs DH checker (and KDL chain vs DH) over random joints."""
+    worst_core, worst_kdl = [0.0, 0.0], [0.0, 0.0]
+    for q in rng.uniform(kin.lower, kin.upper, size=(1000, 7)):
+        ref = dh_fk(q, tool)
+        worst_core = np.maximum(worst_core, pose_errors(kin.forward(q), ref))
+        if kdl_solver is not None:
+            worst_kdl = np.maximum(worst_kdl, pose_errors(kdl_solver.forward(q), ref))
+    print(f"FK agreement over 1000 random joint vectors: core vs DH {worst_core[0]:.1e} m, "
+          f"{worst_core[1]:.1e} rad" + ("" if kdl_solver is None else
+                                         f"; KDL chain vs DH {worst_kdl[0]:.1e} m, "
+                                         f"{worst_kdl[1]:.1e} rad"))
 
 
 def bench_ik(rng: np.random.Generator, n_poses: int) -> None:
-    print(f"== PandaKinematics.inverse over {n_poses} random reachable poses")
-    try:
-        from harness_learning.robot_description import urdf_xml
-
-        kin = core.PandaKinematics(urdf_xml())
-    except (AttributeError, ImportError) as e:
-        print(f"unavailable: {e}")
-        return
-    ready = np.array(yaml.safe_load(ROBOT_YAML.read_text())["robot"]["ready_pose"])
+    kin = panda_kinematics()
+    tool = default_robot_config().tool
+    restarts = default_robot_config().kinematics.ik_restarts
     lower, upper = np.asarray(kin.lower), np.asarray(kin.upper)
-    times = np.empty(n_poses)
-    ok = 0
-    worst_pos = worst_rot = 0.0
-    for i in range(n_poses):
-        target = kin.forward(rng.uniform(lower, upper))
-        t0 = time.perf_counter()
-        try:
-            q = kin.inverse(target, ready)
-        except ValueError:
-            times[i] = time.perf_counter() - t0
-            continue
-        times[i] = time.perf_counter() - t0
-        reached = kin.forward(q)
-        pos = float(np.linalg.norm(reached[:3, 3] - target[:3, 3]))
-        rot = rotation_error(reached, target)
-        within = bool(np.all(q >= lower - 1e-9) and np.all(q <= upper + 1e-9))
-        if pos < 1e-4 and rot < 1e-3 and within:
-            ok += 1
-            worst_pos, worst_rot = max(worst_pos, pos), max(worst_rot, rot)
-    print(f"success rate        {100.0 * ok / n_poses:.2f} % ({ok}/{n_poses})")
-    print(f"median per solve    {np.median(times) * 1e3:.3f} ms")
-    print(f"90th pct per solve  {np.percentile(times, 90) * 1e3:.3f} ms")
-    print(f"max per solve       {times.max() * 1e3:.3f} ms")
-    print(f"worst error (ok)    {worst_pos * 1e3:.4f} mm, {worst_rot:.2e} rad")
+    mid = 0.5 * (lower + upper)
+    try:
+        kdl_solvers = [KdlSolver(tool, lower, upper, eps) for eps in (1e-5, 1e-5 / np.sqrt(3))]
+    except ImportError as error:
+        print(f"PyKDL unavailable ({error}): apt-get install python3-pykdl")
+        kdl_solvers = []
+    check_fk_agreement(kin, kdl_solvers[0] if kdl_solvers else None, tool, rng)
+    print(f"== IK, TRAC-IK protocol: {n_poses} random reachable poses, seed = joint-limit "
+          f"midpoint, {TIME_LIMIT * 1e3:g} ms per solve, success = independent FK within "
+          f"{POSITION_TOLERANCE:g} m and {ORIENTATION_TOLERANCE:g} rad and the limits")
+    core_tallies = [IkTally(f"core inverse, {TIME_LIMIT * 1e3:g} ms limit"),
+                    IkTally(f"core inverse, {restarts} restarts, 1 s limit")]
+    kdl_tallies = [IkTally("KDL NR_JL eps 1e-5"), IkTally("KDL NR_JL eps 1e-5/sqrt(3)")]
+    for _ in range(n_poses):
+        target = dh_fk(rng.uniform(lower, upper), tool)
+        for limit, tally in zip((TIME_LIMIT, 1.0), core_tallies, strict=True):
+            t0, c0 = time.perf_counter(), time.thread_time()
+            try:
+                q, ok = kin.inverse(target, mid, time_limit=limit), True
+            except ValueError as error:
+                q, ok = None, False
+                tally.timed_out += "time limit" in str(error)
+            spent = (time.perf_counter() - t0, time.thread_time() - c0)
+            tally.add(spent, ok, q, target, tool, lower, upper)
+        for solver, tally in zip(kdl_solvers, kdl_tallies, strict=False):
+            t0, c0 = time.perf_counter(), time.thread_time()
+            ok, q = solver.solve(target, mid, TIME_LIMIT)
+            spent = (time.perf_counter() - t0, time.thread_time() - c0)
+            tally.add(spent, ok, q, target, tool, lower, upper)
+    print(f"{'solver':<30} {'ok [%]':>7} {'claim[%]':>8} {'med[ms]':>8} {'p90[ms]':>8} "
+          f"{'max[ms]':>8} {'cpu med':>8} {'pos[um]':>7} {'rot[urad]':>7}")
+    for tally in [*core_tallies, *kdl_tallies[: len(kdl_solvers)]]:
+        print(tally.row(n_poses))
+    print("ok: verified by the independent FK; claim: the solver said it converged; med/p90/max:"
+          " wall clock; cpu med: this thread's CPU time; pos/rot: worst verified error")
+    for tally in core_tallies:
+        failed = n_poses - tally.claimed
+        print(f"{tally.name}: {failed} failures, {tally.timed_out} of them at the time limit")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ik-poses", type=int, default=10_000, help="random poses for IK")
     parser.add_argument("--seed", type=int, default=0, help="random seed")
+    parser.add_argument("--skip-resampling", action="store_true", help="only the IK benchmark")
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
-    bench_resampling(rng)
+    if not args.skip_resampling:
+        bench_resampling(rng)
     bench_ik(rng, args.ik_poses)
 
 

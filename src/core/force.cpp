@@ -236,7 +236,10 @@ int waypointSampleIndex(double t_i, double duration, int n_r) {
   if (!(t_i >= 0.0 && t_i <= duration)) {
     fail("t_i = " + str(t_i) + " s is outside the trajectory [0, " + str(duration) + "] s");
   }
-  return static_cast<int>(std::lround(t_i / duration * static_cast<double>(n_r - 1)));
+  // The equal bin (DESIGN §7) that holds time t_i: ⌊t_i/T · N_r⌋, the end time in the last bin.
+  // The 1e-9 sample keeps times computed as i·T/N_p on their bin edge despite rounding.
+  const double position = t_i * static_cast<double>(n_r) / duration;
+  return static_cast<int>(std::min<double>(std::floor(position + 1e-9), n_r - 1));
 }
 
 }  // namespace harness_learning

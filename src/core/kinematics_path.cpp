@@ -2,6 +2,7 @@
 // the public PandaKinematics API (forward, solve).
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -11,6 +12,10 @@
 namespace harness_learning {
 
 namespace {
+
+// The IK of a path's points is bounded by the restarts, not by the wall-clock time limit of
+// inverse(): a loaded machine must not fail a path that is reachable.
+constexpr double kNoTimeLimit = std::numeric_limits<double>::infinity();
 
 std::string position(const Eigen::Vector3d& p) {
   char buf[96];
@@ -73,7 +78,7 @@ CartesianPath PandaKinematics::cartesianPath(const Eigen::VectorXd& q_start,
     goal.translation() = positions.row(m).transpose();
     goal.linear() = q_path.toRotationMatrix();
     Eigen::VectorXd q_goal;
-    if (!solve(goal, q_check, opt.restarts, q_goal)) {
+    if (!solve(goal, q_check, opt.restarts, q_goal, kNoTimeLimit)) {
       throw std::invalid_argument("waypoint " + std::to_string(m) + " at " +
                                   position(goal.translation()) +
                                   " is unreachable: no IK solution within joint limits at the "
@@ -98,7 +103,7 @@ CartesianPath PandaKinematics::cartesianPath(const Eigen::VectorXd& q_start,
       target.translation() = p_prev + s * (p_to - p_prev);
       target.linear() = (m == 0 ? q_from.slerp(s, q_path) : q_path).toRotationMatrix();
       Eigen::VectorXd q_new;
-      if (!solve(target, q, opt.restarts, q_new)) {
+      if (!solve(target, q, opt.restarts, q_new, kNoTimeLimit)) {
         throw std::invalid_argument(segmentName(m) + ": the point at " +
                                     position(target.translation()) +
                                     " is unreachable: no IK solution within joint limits");

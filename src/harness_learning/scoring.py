@@ -51,7 +51,8 @@ def trial_score(success: bool, inserted: bool, forces: Sequence[float] | np.ndar
 
 def waypoint_samples_from_times(times: Sequence[float], duration: float,
                                 n_r: int) -> np.ndarray:
-    """(N_p,) sample index round(t_i/T·(N_r−1)) for waypoint times t_i [s], duration T [s]."""
+    """(N_p,) sample index min(⌊t_i/T·N_r⌋, N_r−1) (the equal bin holding t_i, DESIGN §7)
+    for waypoint times t_i [s], duration T [s]."""
     return np.array([core.waypoint_sample_index(float(t), float(duration), int(n_r))
                      for t in times], dtype=int)
 

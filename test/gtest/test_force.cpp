@@ -284,7 +284,11 @@ TEST(Mutation, WindowIsClampedAtTheFirstAndLastMutableWaypoint) {
 TEST(Mutation, CentreOfAWaypointIsItsTimeFraction) {
   EXPECT_EQ(hl::waypointSampleIndex(0.0, 8.0, 1000), 0);
   EXPECT_EQ(hl::waypointSampleIndex(8.0, 8.0, 1000), 999);
-  EXPECT_EQ(hl::waypointSampleIndex(2.0, 8.0, 1000), 250);  // 249.75 rounds up
+  EXPECT_EQ(hl::waypointSampleIndex(2.0, 8.0, 1000), 250);  // the bin holding 1/4 of T
+  EXPECT_EQ(hl::waypointSampleIndex(1.999, 8.0, 1000), 249);
+  // Equidistant waypoints at constant speed: the thesis' i·⌊N_r/N_p⌋ (5.2).
+  for (int i = 0; i < 10; ++i)
+    EXPECT_EQ(hl::waypointSampleIndex(12.0 * i / 10, 12.0, 1000), 100 * i);
   EXPECT_NE(errorOf([] { hl::waypointSampleIndex(9.0, 8.0, 1000); }).find("t_i = 9"),
             std::string::npos);
   EXPECT_THROW(hl::waypointSampleIndex(1.0, 0.0, 1000), std::invalid_argument);

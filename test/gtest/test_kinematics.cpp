@@ -253,6 +253,21 @@ TEST(PandaKinematics, CartesianPathIsContinuousAlongRandomPaths) {
   }
 }
 
+TEST(PandaKinematics, CartesianPathIsBoundedByRestartsNotByTheTimeLimit) {
+  // A time limit no solve can meet: inverse() gives up, the path's point IK does not.
+  harness_learning::KinematicsOptions options;
+  options.time_limit = 1e-12;
+  const PandaKinematics k(readUrdf(), "panda_link0", "tcp", options);
+  Eigen::Matrix4d target = k.forward(ready());
+  target(2, 3) -= 0.05;
+  EXPECT_THROW(k.inverse(target, ready()), std::invalid_argument);
+  Eigen::MatrixXd wp(2, 3);
+  wp << 0.45, 0.1, 0.2, 0.5, -0.1, 0.1;
+  Eigen::VectorXd down(4);
+  down << 1, 0, 0, 0;
+  EXPECT_GT(k.cartesianPath(ready(), wp, down).joints.rows(), 10);
+}
+
 TEST(PandaKinematics, CartesianPathNamesTheUnreachableWaypoint) {
   Eigen::MatrixXd wp(3, 3);
   wp << 0.45, 0.2, 0.03, 0.5, 0.1, 0.05, 1.4, -0.1, 0.05;

@@ -172,10 +172,21 @@ def test_mutation_weights_match_numpy(rng, n_r, n_p) -> None:
     assert h == n_r // (2 * n_p)
     times = np.linspace(0.0, 12.0, n_p)
     centres = np.array([core.waypoint_sample_index(t, 12.0, n_r) for t in times])
-    np.testing.assert_array_equal(centres, np.round(times / 12.0 * (n_r - 1)).astype(int))
+    # The equal bin (DESIGN §7) holding each time; the end time is in the last bin.
+    np.testing.assert_array_equal(
+        centres, np.minimum(np.floor(times / 12.0 * n_r + 1e-9), n_r - 1).astype(int)
+    )
     w = core.mutation_weights(p, centres, h)
     np.testing.assert_allclose(w, ref_weights(p, centres, h), rtol=1e-12)
     np.testing.assert_allclose(core.mutation_probabilities(w), w / w.sum(), rtol=1e-12)
+
+
+def test_equidistant_waypoints_are_at_the_thesis_samples() -> None:
+    # Thesis (5.2): waypoint i of N_p at constant speed is centred on sample i·⌊N_r/N_p⌋.
+    for n_p in (4, 5, 8, 10, 20):
+        centres = [core.waypoint_sample_index(12.0 * i / n_p, 12.0, 1000) for i in range(n_p)]
+        assert centres == [i * (1000 // n_p) for i in range(n_p)], n_p
+    assert core.waypoint_sample_index(12.0, 12.0, 1000) == 999
 
 
 def test_mutation_weights_accept_any_integer_centres() -> None:

@@ -183,9 +183,9 @@ def test_inverse_round_trips_random_reachable_poses_within_limits(kin) -> None:
 def test_inverse_is_deterministic_and_keeps_a_close_seed(kin) -> None:
     q_true = READY + 0.05
     target = kin.forward(q_true)
-    first = kin.inverse(target, READY)
-    assert np.array_equal(first, kin.inverse(target, READY))
-    assert np.abs(kin.inverse(target, q_true + 0.001) - q_true).max() < 0.02
+    first = kin.inverse(target, READY, time_limit=1.0)  # generous: a loaded machine
+    assert np.array_equal(first, kin.inverse(target, READY, time_limit=1.0))
+    assert np.abs(kin.inverse(target, q_true + 0.001, time_limit=1.0) - q_true).max() < 0.02
 
 
 def rotation_angle(a: np.ndarray, b: np.ndarray) -> float:

@@ -163,7 +163,7 @@ forces: (N,) contact force modules [N]; kind as in penalties().)");
 
 penalties: (N_r,) per-sample penalties of the resampled forces.
 centres: (M,) integer sample index in [0, N_r) at which the executed trajectory passes
-    waypoint i: round(t_i / T * (N_r - 1)) (see waypoint_sample_index).
+    waypoint i: min(floor(t_i / T * N_r), N_r - 1) (see waypoint_sample_index).
 half_width: window half-width [samples] >= 0, floor(N_r / (2 N_p)) (see mutation_half_width).
 W_i = sum of penalties[c_i - h .. c_i + h], the window clamped at the array ends.)");
   m.def("mutation_probabilities", &mutationProbabilitiesPy, py::arg("weights"),
@@ -175,8 +175,9 @@ Raises ValueError on no weights or a negative or non-finite weight.)");
         "of n_points points N_p (DESIGN §9).");
   m.def("waypoint_sample_index", &waypointSampleIndex, py::arg("t_i"), py::arg("duration"),
         py::arg("n_r"),
-        "Sample index round(t_i / duration * (n_r - 1)) at which a trajectory of duration [s]\n"
-        "passes a waypoint reached at time t_i [s], 0 <= t_i <= duration.");
+        "Sample index min(floor(t_i / duration * n_r), n_r - 1) at which a trajectory of\n"
+        "duration [s] passes a waypoint reached at time t_i [s], 0 <= t_i <= duration: the\n"
+        "equal resampling bin (DESIGN §7) that holds t_i.");
 }
 
 }  // namespace harness_learning::bindings

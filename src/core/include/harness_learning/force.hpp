@@ -76,8 +76,10 @@ Eigen::VectorXd mutationProbabilities(const Eigen::Ref<const Eigen::VectorXd>& w
 /// Half-width ⌊N_r/(2·N_p)⌋ of the weight window [samples] for N_p path points (§9).
 int mutationHalfWidth(int n_r, int n_points);
 
-/// Sample index round(t_i / T · (N_r − 1)) at which the executed trajectory of duration T [s]
-/// passes a waypoint at time t_i [s] (0 ≤ t_i ≤ T, T > 0).
+/// Sample index at which the executed trajectory of duration T [s] passes a waypoint at time
+/// t_i [s] (0 ≤ t_i ≤ T, T > 0): the equal bin that holds t_i, min(⌊t_i/T · N_r⌋, N_r − 1)
+/// (DESIGN §7, §9). For equidistant times t_i = i·T/N_p it is the thesis' i·⌊N_r/N_p⌋ when N_p
+/// divides N_r. (With N_s < N_r, interpolated, it is within one sample of the nearest value.)
 int waypointSampleIndex(double t_i, double duration, int n_r);
 
 }  // namespace harness_learning

@@ -79,7 +79,8 @@ class PandaKinematics {
 
   /// Straight segments FK(q_start) -> positions.row(0) -> ... at `step` [m] spacing; the
   /// orientation (quaternion x, y, z, w) is slerped from the start along the first segment and
-  /// held after. step/max_joint_step <= 0 take the options' values.
+  /// held after. step/max_joint_step <= 0 take the options' values. Its IK is bounded by the
+  /// restarts only, not by the time limit (a loaded machine does not fail a reachable path).
   /// @throws std::invalid_argument naming the waypoint (unreachable) or segment (joint jump).
   CartesianPath cartesianPath(const Eigen::VectorXd& q_start, const Eigen::MatrixXd& positions,
                               const Eigen::VectorXd& orientation_xyzw, double step = 0.0,
