@@ -19,21 +19,17 @@ from typing import Any
 
 import yaml
 
+from harness_learning.quoting import quote_repr
+
 
 class BoardConfigError(ValueError):
     """A board.yaml entry is missing or out of range; the message names key and value."""
 
 
-def _quote(value: Any, limit: int = 200) -> str:
-    """repr(value), cut to `limit` characters for error messages."""
-    text = repr(value)
-    return text if len(text) <= limit else text[:limit] + "…"
-
-
 def require(d: dict, key: str, where: str) -> Any:
     """d[key]; `where` is the dotted YAML path of d, used in the error."""
     if not isinstance(d, dict):
-        raise BoardConfigError(f"{where}: expected a mapping, got {_quote(d)}")
+        raise BoardConfigError(f"{where}: expected a mapping, got {quote_repr(d)}")
     if key not in d:
         raise BoardConfigError(f"{where}.{key}: missing")
     return d[key]
@@ -46,14 +42,14 @@ def number(d: dict, key: str, where: str, lo: float | None = None, hi: float | N
     try:
         x = float(v)
     except (TypeError, ValueError):
-        raise BoardConfigError(f"{where}.{key} = {_quote(v)}: not a number") from None
+        raise BoardConfigError(f"{where}.{key} = {quote_repr(v)}: not a number") from None
     if not math.isfinite(x):
-        raise BoardConfigError(f"{where}.{key} = {_quote(v)}: not finite")
+        raise BoardConfigError(f"{where}.{key} = {quote_repr(v)}: not finite")
     if lo is not None and (x <= lo if strict_lo else x < lo):
         rel = ">" if strict_lo else ">="
-        raise BoardConfigError(f"{where}.{key} = {_quote(v)}: must be {rel} {lo}")
+        raise BoardConfigError(f"{where}.{key} = {quote_repr(v)}: must be {rel} {lo}")
     if hi is not None and x > hi:
-        raise BoardConfigError(f"{where}.{key} = {_quote(v)}: must be <= {hi}")
+        raise BoardConfigError(f"{where}.{key} = {quote_repr(v)}: must be <= {hi}")
     return x
 
 
@@ -66,13 +62,13 @@ def vector(d: dict, key: str, where: str, n: int) -> tuple[float, ...]:
     """d[key] as a tuple of n finite floats."""
     v = require(d, key, where)
     if not isinstance(v, list | tuple) or len(v) != n:
-        raise BoardConfigError(f"{where}.{key} = {_quote(v)}: expected a list of {n} numbers")
+        raise BoardConfigError(f"{where}.{key} = {quote_repr(v)}: expected a list of {n} numbers")
     try:
         out = tuple(float(x) for x in v)
     except (TypeError, ValueError):
-        raise BoardConfigError(f"{where}.{key} = {_quote(v)}: expected numbers") from None
+        raise BoardConfigError(f"{where}.{key} = {quote_repr(v)}: expected numbers") from None
     if not all(math.isfinite(x) for x in out):
-        raise BoardConfigError(f"{where}.{key} = {_quote(v)}: not finite")
+        raise BoardConfigError(f"{where}.{key} = {quote_repr(v)}: not finite")
     return out
 
 
@@ -187,10 +183,11 @@ def _clip(name: str, d: dict, area: BoardArea, cables: dict[str, CableConfig]) -
     w = f"clips.{name}"
     routing = require(d, "routing", w)
     if not isinstance(routing, list) or not routing:
-        raise BoardConfigError(f"{w}.routing = {_quote(routing)}: expected a list of cable names")
+        raise BoardConfigError(f"{w}.routing = {quote_repr(routing)}: expected a list of "
+                               "cable names")
     for r in routing:
         if r not in cables:
-            raise BoardConfigError(f"{w}.routing: unknown cable name {_quote(r)} "
+            raise BoardConfigError(f"{w}.routing: unknown cable name {quote_repr(r)} "
                                    f"(known: {sorted(cables)})")
     c = ClipConfig(
         name=name, position=vector(d, "position", w, 2), yaw=number(d, "yaw", w),  # type: ignore
@@ -226,15 +223,15 @@ class Board:
 def board_from_dict(raw: dict) -> Board:
     """Build and validate the board sections (board, cables, clips) of a parsed board.yaml."""
     if not isinstance(raw, dict):
-        raise BoardConfigError(f"board.yaml: expected a mapping, got {_quote(raw)}")
+        raise BoardConfigError(f"board.yaml: expected a mapping, got {quote_repr(raw)}")
     area = _area(require(raw, "board", "board.yaml"))
     cables_raw = require(raw, "cables", "board.yaml")
     if not isinstance(cables_raw, dict) or not cables_raw:
-        raise BoardConfigError(f"cables = {_quote(cables_raw)}: expected a mapping of cables")
+        raise BoardConfigError(f"cables = {quote_repr(cables_raw)}: expected a mapping of cables")
     cables = {n: _cable(n, d, area) for n, d in cables_raw.items()}
     clips_raw = require(raw, "clips", "board.yaml")
     if not isinstance(clips_raw, dict) or not clips_raw:
-        raise BoardConfigError(f"clips = {_quote(clips_raw)}: expected a mapping of clips")
+        raise BoardConfigError(f"clips = {quote_repr(clips_raw)}: expected a mapping of clips")
     clips = {n: _clip(n, d, area, cables) for n, d in clips_raw.items()}
     return Board(area=area, cables=cables, clips=clips)
 

@@ -23,6 +23,7 @@ from typing import Any
 import yaml
 
 from harness_learning.execution import ServerConfig
+from harness_learning.quoting import quote_repr
 from harness_learning.transit import NamedPose, TransitConfig
 
 __all__ = [
@@ -38,18 +39,12 @@ __all__ = [
 DEFAULT_ROBOT_YAML = Path(__file__).resolve().parents[2] / "config" / "robot.yaml"
 
 
-def _show(value: Any) -> str:
-    """repr of a configuration value, at most 200 characters."""
-    text = repr(value)
-    return text if len(text) <= 200 else text[:197] + "..."
-
-
 def _section(data: dict[str, Any], name: str, keys: tuple[str, ...], source: str
              ) -> dict[str, Any]:
     section = data.get(name)
     if not isinstance(section, dict):
         raise ValueError(f"{source}: section '{name}' is missing or not a mapping, "
-                         f"got {_show(section)}")
+                         f"got {quote_repr(section)}")
     unknown = sorted(set(section) - set(keys))
     if unknown:
         raise ValueError(f"{source}: {name}: unknown key {unknown[0]!r} (known: {', '.join(keys)})")
@@ -61,7 +56,7 @@ def _number(section: dict[str, Any], key: str, where: str, *, positive: bool = F
         raise ValueError(f"{where}.{key} is missing")
     value = section[key]
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ValueError(f"{where}.{key} must be a finite number, got {_show(value)}")
+        raise ValueError(f"{where}.{key} must be a finite number, got {quote_repr(value)}")
     if positive and value <= 0:
         raise ValueError(f"{where}.{key} must be > 0, got {value!r}")
     return float(value)
@@ -70,7 +65,7 @@ def _number(section: dict[str, Any], key: str, where: str, *, positive: bool = F
 def _count(section: dict[str, Any], key: str, where: str) -> int:
     value = section.get(key)
     if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise ValueError(f"{where}.{key} must be an integer >= 0, got {_show(value)}")
+        raise ValueError(f"{where}.{key} must be an integer >= 0, got {quote_repr(value)}")
     return value
 
 
@@ -93,17 +88,17 @@ class ArmConfig:
         for key in ("base_frame", "tcp_frame"):
             value = section.get(key)
             if not isinstance(value, str) or not value:
-                raise ValueError(f"{where}.{key} must be a frame name, got {_show(value)}")
+                raise ValueError(f"{where}.{key} must be a frame name, got {quote_repr(value)}")
             frames[key] = value
         names = section.get("joint_names")
         if (not isinstance(names, list) or len(names) != 7
                 or not all(isinstance(n, str) and n for n in names)):
             raise ValueError(f"{where}.joint_names must be a list of 7 names, "
-                             f"got {_show(names)}")
+                             f"got {quote_repr(names)}")
         ready = section.get("ready_pose")
         if not isinstance(ready, list) or len(ready) != 7:
             raise ValueError(f"{where}.ready_pose must be a list of 7 angles [rad], "
-                             f"got {_show(ready)}")
+                             f"got {quote_repr(ready)}")
         pose = tuple(_number({"ready_pose": v}, "ready_pose", where) for v in ready)
         return cls(frames["base_frame"], frames["tcp_frame"], tuple(names), pose)
 
@@ -205,7 +200,7 @@ class RobotConfig:
         other top-level keys are ignored). ValueError names the source, the key and the value."""
         if not isinstance(data, dict):
             raise ValueError(f"{source}: expected a mapping at the top level, "
-                             f"got {_show(data)}")
+                             f"got {quote_repr(data)}")
         arm = ArmConfig.from_dict(_section(data, "robot", ArmConfig.KEYS, source),
                                   f"{source}: robot")
         tool = ToolConfig.from_dict(_section(data, "tool", ToolConfig.KEYS, source),

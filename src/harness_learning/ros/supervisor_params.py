@@ -10,12 +10,9 @@ from dataclasses import dataclass, fields
 
 import rospy
 
+from harness_learning.quoting import quote_repr
+
 BAG_TOPICS = ("/ft_sensor/wrench", "/contact_force", "/joint_states", "/camera_node/mask")
-
-
-def _quote(value: object) -> str:
-    text = repr(value)
-    return text if len(text) <= 200 else text[:200] + "…"
 
 
 @dataclass(frozen=True)
@@ -122,7 +119,7 @@ class SupervisorParams:
             if not ok:
                 what = kind.__name__ if kind in (bool, int, float, str) else "a list of strings"
                 raise ValueError(f"supervisor parameter ~{name} must be {what}, "
-                                 f"got {_quote(v)}")
+                                 f"got {quote_repr(v)}")
 
     @classmethod
     def from_params(cls) -> SupervisorParams:
@@ -132,7 +129,7 @@ class SupervisorParams:
         unknown = sorted(n[len(prefix):] for n in rospy.get_param_names()
                          if n.startswith(prefix) and n[len(prefix):].split("/")[0] not in known)
         if unknown:
-            raise ValueError(f"unknown supervisor parameter ~{_quote(unknown[0])[1:-1]} "
+            raise ValueError(f"unknown supervisor parameter ~{quote_repr(unknown[0])[1:-1]} "
                              f"(known: {', '.join(sorted(known))})")
         values = {}
         for name in known:
