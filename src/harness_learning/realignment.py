@@ -7,6 +7,7 @@ two marker poses is computed (optionally constrained to a slide on the table) an
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path as FsPath
 from typing import Any
@@ -42,12 +43,16 @@ def board_shift(
     full = new @ invert_pose(old)
     if not planar:
         return full
-    m = full[:3, :3]
-    yaw = float(np.arctan2(m[1, 0] - m[0, 1], m[0, 0] + m[1, 1]))
+    yaw = _yaw(full[:3, :3])
     shift = np.eye(4)
     shift[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
     shift[:2, 3] = new[:2, 3] - shift[:2, :2] @ old[:2, 3]
     return shift
+
+
+def _yaw(rotation: np.ndarray) -> float:
+    """[rad] the best angle about the world z axis of a 3×3 rotation (its in-plane part)."""
+    return float(np.arctan2(rotation[1, 0] - rotation[0, 1], rotation[0, 0] + rotation[1, 1]))
 
 
 def shift_parameters(shift: np.ndarray) -> dict[str, float]:
@@ -55,7 +60,7 @@ def shift_parameters(shift: np.ndarray) -> dict[str, float]:
     tilt is the angle between the shifted and the original world z axis."""
     shift = np.asarray(shift, dtype=np.float64)
     m = shift[:3, :3]
-    yaw = float(np.degrees(np.arctan2(m[1, 0] - m[0, 1], m[0, 0] + m[1, 1])))
+    yaw = math.degrees(_yaw(m))
     tilt = float(np.degrees(np.arccos(np.clip(m[2, 2], -1.0, 1.0))))
     x, y, z = (float(v) for v in shift[:3, 3])
     return {"x": x, "y": y, "z": z, "yaw_deg": yaw, "tilt_deg": tilt}
