@@ -22,6 +22,7 @@ from harness_learning.realignment import (
     realign_task,
     shift_parameters,
 )
+from harness_learning.rotations import quaternion_multiply
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "config" / "alignment.yaml"
@@ -59,8 +60,9 @@ def test_realigned_task_moves_every_point_and_turns_the_fingers() -> None:
     before, after = task.initial_path.positions, moved.initial_path.positions
     assert np.allclose(after, before @ slide[:3, :3].T + slide[:3, 3], atol=1e-12)
     assert moved.picture_position == task.picture_position
-    q = np.array(moved.orientation)  # (x, y, z, w): 180° about x, then 5° about world z
-    expected = np.array([math.cos(math.radians(2.5)), math.sin(math.radians(2.5)), 0.0, 0.0])
+    q = np.array(moved.orientation)  # (x, y, z, w): the task's orientation, then 5° about world z
+    turn = np.array([0.0, 0.0, math.sin(math.radians(2.5)), math.cos(math.radians(2.5))])
+    expected = quaternion_multiply(turn, task.orientation)
     assert np.allclose(q, expected, atol=1e-12) or np.allclose(q, -expected, atol=1e-12)
     path = realign_path(task.initial_path, slide)
     assert np.allclose(path.positions, after, atol=1e-12)
