@@ -9,7 +9,7 @@
   <arg name="task" default="spc1" doc="sub-path to learn: config/tasks/TASK.yaml"/>
   <arg name="sim" default="true" doc="true: learn in the MuJoCo simulation (includes launch/sim.launch); false: on the robot (launch/robot.launch running)"/>
   <arg name="rviz" default="false" doc="open rviz with the robot, the board and /harness/paths (red initial, grey explored, green best)"/>
-  <arg name="budget" default="0" doc="[trials] largest number of executed paths; 0: the budget of the learner config"/>
+  <arg name="budget" default="0" doc="[trials] largest number of executed paths; 0: the budget of the learner config (resume: the run's own)"/>
   <arg name="resume" default="false" doc="true: continue the run in run_dir from its checkpoint and trials; false: start from zero (run_dir must hold no trials)"/>
   <arg name="seed" default="0" doc="seed of the learner's random source and of the simulated sensor noise"/>
   <arg name="run_dir" default="$(find harness_learning)/runs/$(arg task)" doc="run directory (created when missing)"/>

@@ -9,7 +9,8 @@ SIGKILLs ``~kill``:
 * learning_server (respawned by the launch): the supervisor stops the trial without scoring
   it, waits for the new server, runs the trial again, and learns to the budget; the launch
   exits 0, the killed trial's line says ``server_lost: 1`` and is the initial path, inserted,
-  with a force score; no line holds the failure score −10⁶ of a missing result.
+  with a force score; no line holds the failure score −10⁶ of a missing result. With
+  ``~record`` (record:=true) every trial's line names its rosbag, which holds the streams.
 * sim_node (required): the launch ends with a non-zero exit status naming sim_node, and the
   cut-short trial is not in trials.jsonl.
 """
@@ -24,6 +25,7 @@ import xmlrpc.client
 from pathlib import Path as FsPath
 
 import numpy as np
+import rosbag
 import rosgraph
 import rospy
 import rostest
@@ -55,6 +57,7 @@ class LearnLostNodesTest(unittest.TestCase):
         run_dir = FsPath(rospy.get_param("~run_dir"))
         budget = int(rospy.get_param("~budget"))
         task = load_task(rospy.get_param("~task_file"))
+        record = bool(rospy.get_param("~record", False))
         run_dir.parent.mkdir(parents=True, exist_ok=True)
         progress = []
         rospy.Subscriber("/learning_server/execute_path/feedback", ExecutePathActionFeedback,
@@ -64,7 +67,8 @@ class LearnLostNodesTest(unittest.TestCase):
             launch = subprocess.Popen(
                 ["rosrun", "harness_learning", "learn", "task:=spc1", "seed:=1",
                  f"run_dir:={run_dir}", f"budget:={budget}", "population:=2", "elite:=1",
-                 "report:=false", "server_wait:=150.0"],
+                 "report:=false", "server_wait:=150.0",
+                 f"record:={'true' if record else 'false'}"],
                 stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         try:
             deadline = time.monotonic() + WAIT
@@ -99,6 +103,20 @@ class LearnLostNodesTest(unittest.TestCase):
             self.assertNotIn("no result", line["message"])
         self.assertIn("running trial 0 again", output)
         self.assertIn("restarting process", output)  # roslaunch respawned learning_server
+        if record:
+            self.check_bags(run_dir, lines)
+
+    def check_bags(self, run_dir: FsPath, lines: list[dict]) -> None:
+        """Each trial's bag (the re-run's for the killed trial) holds the streams."""
+        for k, line in enumerate(lines):
+            self.assertEqual(line["bag"], f"bags/trial_{k:04d}.bag")
+            with rosbag.Bag(str(run_dir / line["bag"])) as bag:
+                topics = set(bag.get_type_and_topic_info().topics)
+            self.assertLessEqual({"/ft_sensor/wrench", "/contact_force", "/joint_states",
+                                  "/position_joint_trajectory_controller/command"}, topics,
+                                 f"trial {k}")
+        self.assertEqual(sorted(p.name for p in (run_dir / "bags").iterdir()),
+                         [f"trial_{k:04d}.bag" for k in range(len(lines))])
 
 
 if __name__ == "__main__":

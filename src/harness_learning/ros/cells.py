@@ -45,19 +45,39 @@ class NodeLostError(RuntimeError):
     """A node the cell needs is gone for good."""
 
 
+def measured_times(result: Any, n_points: int) -> np.ndarray | None:
+    """(N_p,) [s] the result's waypoint_times within [0, duration], or None (absent, not one
+    per point, not finite: the learner then estimates the samples from the path length). A
+    point measured as passed just outside the trajectory (the arm's state is sampled) is put
+    at its start or end; a warning names a time off by more than 1 % of the duration."""
+    times = np.asarray(tuple(getattr(result, "waypoint_times", ()) or ()), dtype=float)
+    duration = float(result.duration)
+    if not times.size:
+        return None
+    if times.size != n_points or not np.isfinite(times).all() or not duration > 0.0:
+        rospy.logwarn("ExecutePath result has waypoint_times %s for a path of %d points and "
+                      "duration %r s: ignored", np.array2string(times, precision=3)[:200],
+                      n_points, duration)
+        return None
+    clipped = np.clip(times, 0.0, duration)
+    off = float(np.abs(clipped - times).max())
+    if off > 0.01 * duration:
+        rospy.logwarn("ExecutePath waypoint_times %s reach %.3f s outside the trajectory "
+                      "[0, %.3f] s: clipped", np.array2string(times, precision=3)[:200], off,
+                      duration)
+    return clipped
+
+
 def result_extras(result: Any, n_points: int) -> tuple[np.ndarray | None, dict[str, Any]]:
     """(waypoint_times (N_p,) [s] or None, {"bias": {"force", "torque"}}) of an ExecutePath
     result; fields the built messages do not have yet are read as absent."""
-    times = np.asarray(tuple(getattr(result, "waypoint_times", ()) or ()), dtype=float)
-    if times.size and times.size != n_points:
-        rospy.logwarn("ExecutePath result has %d waypoint_times for a path of %d points: "
-                      "ignored", times.size, n_points)
+    times = measured_times(result, n_points)
     extra: dict[str, Any] = {}
     bias = getattr(result, "bias", None)
     if bias is not None:
         extra["bias"] = {"force": [bias.force.x, bias.force.y, bias.force.z],
                          "torque": [bias.torque.x, bias.torque.y, bias.torque.z]}
-    return (times if times.size == n_points else None), extra
+    return times, extra
 
 
 class StraightTransit:

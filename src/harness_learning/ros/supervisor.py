@@ -135,7 +135,7 @@ def main() -> None:
         params = SupervisorParams.from_params()
         supervisor = Supervisor(params)
         reasons = supervisor.run()
-    except (RuntimeError, ValueError, OSError) as error:
+    except (RuntimeError, ValueError, OSError, rospy.ROSException) as error:
         if rospy.is_shutdown():
             rospy.loginfo("supervisor shut down during learning (%s)", error)
             return
