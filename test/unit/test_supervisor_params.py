@@ -58,6 +58,9 @@ def test_the_launch_fails_when_a_required_node_other_than_a_finished_supervisor_
 
 
 def test_launch_arguments_are_name_value_pairs():
-    assert parse_args(["task:=spc1", "budget:=3"]) == ["task:=spc1", "budget:=3"]
+    assert parse_args(["task:=spc1", "budget:=3"]) == (["task:=spc1", "budget:=3"], None)
+    assert parse_args(["-p", "11411", "task:=spc1"]) == (["task:=spc1"], 11411)
     with pytest.raises(SystemExit, match="name:=value"):
         parse_args(["--screen"])
+    with pytest.raises(SystemExit, match="port number"):
+        parse_args(["task:=spc1", "-p"])

@@ -1,4 +1,5 @@
-"""``rosrun harness_learning learn [name:=value ...]``: launch/learn.launch with an exit status.
+"""``rosrun harness_learning learn [-p PORT] [name:=value ...]``: launch/learn.launch with an
+exit status.
 
 Plain ``roslaunch`` exits 0 when a required node dies (roslaunch 1.15: its process monitor
 shuts the launch down and ``main`` returns normally), so a script cannot tell a finished run
@@ -58,24 +59,34 @@ def exit_status(deaths: Iterable[tuple[str, int | None]], required: set[str],
     return 0, ""
 
 
-def parse_args(argv: Sequence[str]) -> list[str]:
-    """The launch arguments; each must be name:=value."""
-    for arg in argv:
+def parse_args(argv: Sequence[str]) -> tuple[list[str], int | None]:
+    """(the launch arguments, each name:=value; the master's port of ``-p PORT``, as
+    roslaunch's, or None)."""
+    args, port, rest = [], None, list(argv)
+    while rest:
+        arg = rest.pop(0)
+        if arg in ("-p", "--port"):
+            value = rest.pop(0) if rest else ""
+            if not value.isdigit() or not 0 < int(value) < 65536:
+                raise SystemExit(f"learn: -p needs a port number, got {value[:200]!r}")
+            port = int(value)
+            continue
         name, sep, _ = arg.partition(":=")
         if not sep or not name:
-            raise SystemExit(f"learn: arguments are name:=value (launch/learn.launch's args), "
-                             f"got {arg[:200]!r}")
-    return list(argv)
+            raise SystemExit(f"learn: arguments are name:=value (launch/learn.launch's args) "
+                             f"and -p PORT, got {arg[:200]!r}")
+        args.append(arg)
+    return args, port
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    args = parse_args(sys.argv[1:] if argv is None else argv)
+    args, port = parse_args(sys.argv[1:] if argv is None else argv)
     launch_file = roslaunch.rlutil.resolve_launch_arguments(["harness_learning",
                                                             "learn.launch"])[0]
     run_id = roslaunch.rlutil.get_or_generate_uuid(None, False)
     roslaunch.configure_logging(run_id)
     log = DeathLog()
-    parent = roslaunch.parent.ROSLaunchParent(run_id, [(launch_file, args)],
+    parent = roslaunch.parent.ROSLaunchParent(run_id, [(launch_file, args)], port=port,
                                               process_listeners=[log])
     parent.start()
     try:
