@@ -19,10 +19,12 @@ from harness_learning.execution import (
     validate_path,
 )
 from harness_learning.ideal_robot_model import IdealRobotConfig, SpringProfile, TrajectoryFollower
+from harness_learning.robot_config import RobotConfig
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 ROBOT_YAML = yaml.safe_load((CONFIG / "robot.yaml").read_text())
 CFG = ServerConfig.from_dict(ROBOT_YAML)
+ROBOT = RobotConfig.from_dict(ROBOT_YAML)
 DOWN = np.array([1.0, 0.0, 0.0, 0.0])
 GOOD = np.array([[0.40, 0.00, 0.30], [0.45, 0.05, 0.30], [0.50, 0.00, 0.25]])
 
@@ -172,12 +174,12 @@ def test_spring_wrench_gives_back_the_spring_force_through_design_section_6() ->
 
 def test_ideal_robot_config_loads_and_rejects_an_unknown_fault() -> None:
     ideal = yaml.safe_load((CONFIG / "ideal_robot.yaml").read_text())
-    config = IdealRobotConfig.from_dicts(ROBOT_YAML, ideal)
+    config = IdealRobotConfig.from_config(ROBOT, ideal)
     assert config.wrench_rate > 0 and not any(config.faults.values())
     assert config.command_topic == CFG.command_topic and config.profile.d_sc == CFG.d_sc
     ideal["faults"]["melt"] = True
     with pytest.raises(ValueError, match=r"unknown keys \['melt'\]"):
-        IdealRobotConfig.from_dicts(ROBOT_YAML, ideal)
+        IdealRobotConfig.from_config(ROBOT, ideal)
 
 
 def test_follower_follows_in_time_and_starts_from_where_it_was() -> None:
