@@ -2,7 +2,7 @@
 <!-- The Panda with the F/T sensor, the fingers and the TCP frame, standing at fixed joints:
      robot_description from nodes/robot_description (urdf/panda.urdf.in + config/robot.yaml),
      a fixed /joint_states (rostopic pub; joint_state_publisher is not packaged for Debian),
-     robot_state_publisher for TF, and rviz. -->
+     robot_state_publisher for TF, the board (board_markers) and rviz. -->
 <launch>
   <arg name="rviz" default="true" doc="open rviz with rviz/view_robot.rviz"/>
   <arg name="robot_yaml" default="$(find harness_learning)/config/robot.yaml" doc="robot and tool offsets"/>
@@ -18,6 +18,11 @@
 
   <node pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher">
     <param name="publish_frequency" value="10.0"/>
+  </node>
+
+  <!-- The board of config/board.yaml in front of the robot (/harness/board). -->
+  <node pkg="harness_learning" type="board_markers" name="board_markers">
+    <param name="cables_topic" value=""/>
   </node>
 
   <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz"
