@@ -25,13 +25,14 @@
   <arg name="realign" default="false" doc="true: before learning starts or resumes, call /alignment_node/realign (launches launch/alignment.launch; /alignment_node/calibrate must have been done before, its record in alignment_store_dir) and carry every executed path along with the board shift"/>
   <arg name="alignment_store_dir" default="$(find harness_learning)/runs/alignment" doc="the alignment node's store directory (alignment.yaml: the calibration record), used with realign:=true"/>
   <arg name="record" default="false" doc="true: write a rosbag of every trial to run_dir/bags/trial_NNNN.bag (wrench, contact force, joint states, the trajectory command, the camera mask); its path is in the trial's line of trials.jsonl"/>
+  <arg name="respawn_server" default="true" doc="sim: restart the learning server when it dies (the supervisor waits for it, up to server_wait, and runs the interrupted trial again)"/>
   <arg name="server_wait" default="60.0" doc="[s] how long a lost learning server may take to come back (sim: it is respawned) before the supervisor gives up with exit status 1; the trial it interrupted is not scored but run again"/>
 
   <include if="$(arg sim)" file="$(find harness_learning)/launch/sim.launch">
     <arg name="task" value="$(arg task)"/>
     <arg name="rviz" value="false"/>
     <arg name="seed" value="$(arg seed)"/>
-    <arg name="respawn_server" value="true"/>
+    <arg name="respawn_server" value="$(arg respawn_server)"/>
   </include>
 
   <include if="$(arg realign)" file="$(find harness_learning)/launch/alignment.launch">

@@ -11,6 +11,8 @@ SIGKILLs ``~kill``:
   exits 0, the killed trial's line says ``server_lost: 1`` and is the initial path, inserted,
   with a force score; no line holds the failure score −10⁶ of a missing result. With
   ``~record`` (record:=true) every trial's line names its rosbag, which holds the streams.
+* learning_server with ``~respawn`` false (respawn_server:=false): after ``~server_wait`` the
+  supervisor gives up naming the node, and the launch exits 1 with no trial recorded.
 * sim_node (required): the launch ends with a non-zero exit status naming sim_node, and the
   cut-short trial is not in trials.jsonl.
 """
@@ -58,6 +60,8 @@ class LearnLostNodesTest(unittest.TestCase):
         budget = int(rospy.get_param("~budget"))
         task = load_task(rospy.get_param("~task_file"))
         record = bool(rospy.get_param("~record", False))
+        respawn = bool(rospy.get_param("~respawn", True))
+        server_wait = float(rospy.get_param("~server_wait", 150.0))
         run_dir.parent.mkdir(parents=True, exist_ok=True)
         progress = []
         rospy.Subscriber("/learning_server/execute_path/feedback", ExecutePathActionFeedback,
@@ -67,7 +71,8 @@ class LearnLostNodesTest(unittest.TestCase):
             launch = subprocess.Popen(
                 ["rosrun", "harness_learning", "learn", "task:=spc1", "seed:=1",
                  f"run_dir:={run_dir}", f"budget:={budget}", "population:=2", "elite:=1",
-                 "report:=false", "server_wait:=150.0",
+                 "report:=false", f"server_wait:={server_wait}",
+                 f"respawn_server:={'true' if respawn else 'false'}",
                  f"record:={'true' if record else 'false'}"],
                 stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         try:
@@ -86,6 +91,12 @@ class LearnLostNodesTest(unittest.TestCase):
                 launch.wait(30.0)
         output = log_file.read_text()
         lines = lines_of(run_dir)
+        if not respawn:
+            self.assertEqual(status, 1, output[-2000:])
+            self.assertIn(f"node /{kill} did not come back within {server_wait} s", output)
+            self.assertIn("required node supervisor ended (exit status 1)", output)
+            self.assertEqual(lines, [], "the trial of the lost server was recorded")
+            return
         if kill == "sim_node":
             self.assertNotEqual(status, 0, output[-2000:])
             self.assertIn("required node sim_node ended", output)
