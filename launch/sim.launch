@@ -7,6 +7,9 @@
   <arg name="rviz" default="false" doc="open rviz with the robot, the board and /harness/paths"/>
   <arg name="seed" default="0" doc="seed of the simulated sensor noise"/>
   <arg name="noise" default="true" doc="false: noise-free force/torque sensor"/>
+  <arg name="trial_seed" default="-1" doc="noise seed of the trial after each ~reset (-1: seed + number of resets)"/>
+  <arg name="bias_drift" default="[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]" doc="F/T sensor bias drift [N/min x3, N*m/min x3] from the node's start (zeros: off; e.g. [0, 0, 2.0, 0, 0, 0] for the tare test)"/>
+  <arg name="max_start_distance" default="0.05" doc="[rad] the controller refuses a trajectory whose first point is farther from the joints"/>
   <arg name="max_real_time_factor" default="0.0" doc="cap of simulated s per wall s; 0 = as fast as the physics allows"/>
   <arg name="board" default="$(find harness_learning)/config/board.yaml" doc="board, cables and clips"/>
   <arg name="robot_yaml" default="$(find harness_learning)/config/robot.yaml" doc="robot, tool and server configuration"/>
@@ -19,6 +22,9 @@
     <param name="task" value="$(arg task)"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="noise" value="$(arg noise)"/>
+    <param name="trial_seed" value="$(arg trial_seed)"/>
+    <rosparam param="bias_drift" subst_value="true">$(arg bias_drift)</rosparam>
+    <param name="max_start_distance" value="$(arg max_start_distance)"/>
     <param name="board" value="$(arg board)"/>
     <param name="robot" value="$(arg robot_yaml)"/>
     <param name="tasks_dir" value="$(find harness_learning)/config/tasks"/>
