@@ -86,6 +86,8 @@ class ActionLink:
         while not done.wait(POLL):
             why = self.lost()
             if why is not None:
+                # A hung server gets the cancel when it wakes up; a dead one never will.
+                self.client.cancel_goal()
                 self.client.stop_tracking_goal()
                 raise ServerLostError(self.action, self.node, why)
             if rospy.is_shutdown() or rospy.get_time() - sent > timeout:
