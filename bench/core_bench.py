@@ -150,15 +150,16 @@ class KdlSolver:
                 t[r, c] = frame.M[r, c]
         return t
 
-    def solve(self, target: np.ndarray, seed: np.ndarray, time_limit: float
-              ) -> tuple[bool, np.ndarray]:
-        """(claimed success, joints [rad]): one NR step per call from the last answer."""
+    def solve(self, target: np.ndarray, seed: np.ndarray, time_limit: float,
+              clock=time.perf_counter) -> tuple[bool, np.ndarray]:
+        """(claimed success, joints [rad]): one NR step per call from the last answer until
+        `time_limit` [s] of `clock` (wall: perf_counter, CPU: thread_time) has passed."""
         goal = self._frame(target)
         q_in, q_out = self._array(seed), self._array(seed)
-        t0 = time.perf_counter()
+        t0 = clock()
         while True:
             rc = self.ik.CartToJnt(q_in, goal, q_out)
-            if rc >= 0 or time.perf_counter() - t0 >= time_limit:
+            if rc >= 0 or clock() - t0 >= time_limit:
                 break
             q_in, q_out = q_out, q_in
         return rc >= 0, np.array([q_out[j] for j in range(q_out.rows())])
@@ -176,11 +177,13 @@ class IkTally:
     verified: int = 0
     worst: tuple[float, float] = (0.0, 0.0)
     timed_out: int = 0
+    ok: list[bool] = field(default_factory=list)
 
     def add(self, seconds: tuple[float, float], claimed: bool, q: np.ndarray | None,
             target: np.ndarray, tool: ToolConfig, lower: np.ndarray, upper: np.ndarray) -> None:
         self.times.append(seconds[0])
         self.cpu.append(seconds[1])
+        self.ok.append(False)
         if not claimed or q is None:
             return
         self.claimed += 1
@@ -188,12 +191,15 @@ class IkTally:
         within = bool(np.all(q >= lower - 1e-12) and np.all(q <= upper + 1e-12))
         if pos <= POSITION_TOLERANCE and rot <= ORIENTATION_TOLERANCE and within:
             self.verified += 1
+            self.ok[-1] = True
             self.worst = (max(self.worst[0], pos), max(self.worst[1], rot))
 
     def row(self, n: int) -> str:
         t = np.asarray(self.times) * 1e3
         ok, claimed = 100.0 * self.verified / n, 100.0 * self.claimed / n
-        return (f"{self.name:<30} {ok:>7.2f} {claimed:>8.2f}"
+        in_cpu = 100.0 * np.count_nonzero(np.asarray(self.ok) & (np.asarray(self.cpu)
+                                                                <= TIME_LIMIT)) / n
+        return (f"{self.name:<36} {ok:>7.2f} {claimed:>8.2f} {in_cpu:>8.2f}"
                 f" {np.median(t):>8.3f} {np.percentile(t, 90):>8.3f} {t.max():>8.3f}"
                 f" {np.median(self.cpu) * 1e3:>8.3f}"
                 f" {self.worst[0] * 1e6:>7.2f} {self.worst[1] * 1e6:>7.2f}")
@@ -229,9 +235,12 @@ def bench_ik(rng: np.random.Generator, n_poses: int) -> None:
     print(f"== IK, TRAC-IK protocol: {n_poses} random reachable poses, seed = joint-limit "
           f"midpoint, {TIME_LIMIT * 1e3:g} ms per solve, success = independent FK within "
           f"{POSITION_TOLERANCE:g} m and {ORIENTATION_TOLERANCE:g} rad and the limits")
-    core_tallies = [IkTally(f"core inverse, {TIME_LIMIT * 1e3:g} ms limit"),
+    core_tallies = [IkTally(f"core inverse, {TIME_LIMIT * 1e3:g} ms wall limit"),
                     IkTally(f"core inverse, {restarts} restarts, 1 s limit")]
-    kdl_tallies = [IkTally("KDL NR_JL eps 1e-5"), IkTally("KDL NR_JL eps 1e-5/sqrt(3)")]
+    kdl_runs = [] if not kdl_solvers else [
+        (kdl_solvers[0], time.perf_counter, IkTally("KDL NR_JL eps 1e-5, 5 ms wall")),
+        (kdl_solvers[1], time.perf_counter, IkTally("KDL NR_JL eps 1e-5/sqrt3, 5 ms wall")),
+        (kdl_solvers[1], time.thread_time, IkTally("KDL NR_JL eps 1e-5/sqrt3, 5 ms CPU"))]
     for _ in range(n_poses):
         target = dh_fk(rng.uniform(lower, upper), tool)
         for limit, tally in zip((TIME_LIMIT, 1.0), core_tallies, strict=True):
@@ -243,17 +252,19 @@ def bench_ik(rng: np.random.Generator, n_poses: int) -> None:
                 tally.timed_out += "time limit" in str(error)
             spent = (time.perf_counter() - t0, time.thread_time() - c0)
             tally.add(spent, ok, q, target, tool, lower, upper)
-        for solver, tally in zip(kdl_solvers, kdl_tallies, strict=False):
+        for solver, clock, tally in kdl_runs:
             t0, c0 = time.perf_counter(), time.thread_time()
-            ok, q = solver.solve(target, mid, TIME_LIMIT)
+            ok, q = solver.solve(target, mid, TIME_LIMIT, clock)
             spent = (time.perf_counter() - t0, time.thread_time() - c0)
             tally.add(spent, ok, q, target, tool, lower, upper)
-    print(f"{'solver':<30} {'ok [%]':>7} {'claim[%]':>8} {'med[ms]':>8} {'p90[ms]':>8} "
-          f"{'max[ms]':>8} {'cpu med':>8} {'pos[um]':>7} {'rot[urad]':>7}")
-    for tally in [*core_tallies, *kdl_tallies[: len(kdl_solvers)]]:
+    print(f"{'solver':<36} {'ok [%]':>7} {'claim[%]':>8} {'ok<=5cpu':>8} {'med[ms]':>8} "
+          f"{'p90[ms]':>8} {'max[ms]':>8} {'cpu med':>8} {'pos[um]':>7} {'rot[urad]':>7}")
+    for tally in [*core_tallies, *(run[2] for run in kdl_runs)]:
         print(tally.row(n_poses))
-    print("ok: verified by the independent FK; claim: the solver said it converged; med/p90/max:"
-          " wall clock; cpu med: this thread's CPU time; pos/rot: worst verified error")
+    print("ok: verified by the independent FK; claim: the solver said it converged; ok<=5cpu:"
+          " verified and within 5 ms of this thread's CPU time (what an unloaded machine"
+          " would solve in the 5 ms budget); med/p90/max: wall clock [ms]; cpu med: CPU time"
+          " [ms]; pos/rot: worst verified error")
     for tally in core_tallies:
         failed = n_poses - tally.claimed
         print(f"{tally.name}: {failed} failures, {tally.timed_out} of them at the time limit")
