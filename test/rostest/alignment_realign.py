@@ -105,13 +105,20 @@ class AlignmentRealignTest(unittest.TestCase):
         return self.execute.get_result()
 
     def _trial(self, task):
-        """Grasp at the task's start, run its initial path, release and lift; inserted?"""
+        """Grasp at the task's start, run its initial path, release and lift; inserted?
+
+        A grasp with no bundle between the fingers (the start off the moved bundle) fails,
+        saying so: then nothing is inserted."""
         start = np.asarray(task.start)
         above = start + APPROACH * UP
         result = self._move([above + 0.01 * UP, above, start], task.orientation,
                             FREE_SPEED, "approach")
         self.assertTrue(result.success, f"approach: {result.message}")
-        self._call("grasp")
+        grasp = self.srv["grasp"]()
+        if not grasp.success:
+            rospy.loginfo("trial %s: grasp failed (%s): not inserted", task.name, grasp.message)
+            self.assertIn("bundle", grasp.message)
+            return False
         rospy.sleep(0.1)
         path = task.initial_path
         self.execute.send_goal(ExecutePathGoal(path=convert.tool_path_to_msg(path)))
