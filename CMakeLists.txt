@@ -78,6 +78,7 @@ set(PYTHON_NODES
   nodes/report
   nodes/supervisor
   nodes/learn
+  nodes/learn_offline
   nodes/gripper_adapter
   nodes/alignment_node
   nodes/board_markers

@@ -14,7 +14,7 @@ checkpoint. The trial budget is decided once, when the learner is built or resto
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
@@ -80,10 +80,19 @@ class Cell(Protocol):
         recorded and a resumed run performs it again)."""
 
 
+class BatchCell(Cell, Protocol):
+    """A cell that performs several trials at once (harness_learning.offline: worker
+    processes, each with its own world in the task's start state)."""
+
+    def perform_batch(self, paths: Sequence[Path], first_index: int) -> list[TrialOutcome]:
+        """The outcomes of `paths` in their order, the k-th performed as trial
+        first_index + k (its noise and its line in trials.jsonl); raises as perform."""
+
+
 def trial_result(path: Path, outcome: TrialOutcome, score_kind: str) -> TrialResult:
     """The scored trial: S(F) or −10⁶ (DESIGN §8) and the measured waypoint samples
-    round(t_i/T·(N_r−1)) (DESIGN §9). Raises ValueError when the waypoint times do not
-    match the path's points."""
+    (scoring.waypoint_samples_from_times over the outcome's duration and its N_r forces,
+    DESIGN §9). Raises ValueError when the waypoint times do not match the path's points."""
     success = bool(outcome.success)
     forces = np.asarray(outcome.forces if success else [], dtype=float).reshape(-1)
     score, penalties = scoring.trial_score(success, outcome.insertion, forces, score_kind)
@@ -155,6 +164,28 @@ class LearningLoop:
         clock.absorb(outcome.timing)
         if self.interrupted():
             return None
+        return self._remember(path, generation, outcome, clock)
+
+    def step_batch(self) -> list[Trial] | None:
+        """The learner's open candidates (at most the budget's rest) performed together by
+        the cell's perform_batch, then remembered and told one by one in the learner's order
+        — exactly the trials :meth:`step` would make one at a time. None when interrupted."""
+        paths = self.learner.ask()[:max(1, self.budget - self.learner.trials)]
+        generation = self.learner.generation
+        cell: Any = self.cell
+        outcomes = cell.perform_batch(paths, self.memory.n_trials)
+        if self.interrupted():
+            return None
+        done = []
+        for path, outcome in zip(paths, outcomes, strict=True):
+            trial_clock = TrialClock()
+            trial_clock.absorb(outcome.timing)
+            done.append(self._remember(path, generation, outcome, trial_clock))
+        return done
+
+    def _remember(self, path: Path, generation: int, outcome: TrialOutcome,
+                  clock: TrialClock) -> Trial:
+        """Score, append to the run directory, tell, checkpoint, best path, on_trial."""
         score_kind = self.learner.config.score_kind
         result = trial_result(path, outcome, score_kind)
         clock.lap("score")
@@ -182,9 +213,10 @@ class LearningLoop:
         if self.interrupted():
             return {"shutdown": True}
         self.cell.prepare()
+        step = self.step_batch if hasattr(self.cell, "perform_batch") else self.step
         while True:
             reasons = self.learner.stop()
             if reasons:
                 return reasons
-            if self.interrupted() or self.step() is None:
+            if self.interrupted() or step() is None:
                 return {"shutdown": True}

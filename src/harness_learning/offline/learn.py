@@ -1,0 +1,178 @@
+"""learn_offline: learn one sub-path in the simulated world directly, without ROS, in parallel.
+
+    rosrun harness_learning learn_offline --task spc1 --workers N --run-dir DIR --budget B \\
+        --seed S [--resume] [--warm-start SIM_RUN_DIR [--warm-start-factor F]] \\
+        [--board-override fingers.pad_friction*=1.3 ...] [--backend process|ray]
+
+The same learner (config/learner.yaml), score, memory and report as the supervisor
+(harness_learning.learning_loop): each generation's open candidates (the learner's ask) are
+performed at once by a :class:`~harness_learning.offline.world_cell.WorldCell` in N worker
+processes (or Ray actors), each with its own world in the task's start state, and remembered
+in the learner's order. The run directory has learn.launch's format (task.yaml, trials.jsonl,
+checkpoint.json, best_path.yaml, the report), so ``rosrun harness_learning report DIR`` and
+``--resume`` work on it. With the same seed, 1 and N workers make the same trials.
+
+A line per trial (its score, the best) and a progress line with the ETA are printed.
+Exit status 0 when learning stopped (budget, saturation), 1 on a bad argument or a failure
+(the message says which), 130 on Ctrl-C (the trials finished so far are kept; --resume
+continues).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path as FsPath
+from typing import Any
+
+from harness_learning import path as hl_path
+from harness_learning.learners import load_learner_config
+from harness_learning.learning_loop import LearningLoop, Trial, start_learner
+from harness_learning.memory import RunMemory
+from harness_learning.offline.pool import WorkerPool
+from harness_learning.offline.world_cell import WorldCell, WorldSpec, setup_worker
+from harness_learning.trial_log import (
+    TrialClock,
+    best_score,
+    initial_score,
+    progress_line,
+    trial_line,
+)
+from harness_learning.warm_start import load_warm_start, start_warm_learner
+
+PACKAGE_ROOT = FsPath(__file__).resolve().parents[3]
+CONFIG = PACKAGE_ROOT / "config"
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="learn_offline", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--task", required=True, help="task name (config/tasks/NAME.yaml) or file")
+    ap.add_argument("--run-dir", required=True, help="the run directory (learn.launch's format)")
+    ap.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    ap.add_argument("--budget", type=int, default=0,
+                    help="[trials] 0: the learner config's (resume: the run's)")
+    ap.add_argument("--seed", type=int, default=-1,
+                    help="learner and sensor-noise seed (-1: the learner config's)")
+    ap.add_argument("--population", type=int, default=0, help="0: the learner config's")
+    ap.add_argument("--elite", type=int, default=0, help="0: the learner config's")
+    ap.add_argument("--learner", default="", help="learner kind (ga, cmaes, bo, random); "
+                    "default: the learner config's")
+    ap.add_argument("--learner-config", default=str(CONFIG / "learner.yaml"))
+    ap.add_argument("--board", default=str(CONFIG / "board.yaml"))
+    ap.add_argument("--board-override", action="append", default=[], metavar="KEY*=F|KEY=V",
+                    help="change board.yaml (harness_learning.offline.board_overrides), "
+                    "repeatable")
+    ap.add_argument("--tasks-dir", default=str(CONFIG / "tasks"))
+    ap.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
+    ap.add_argument("--warm-start", default="", metavar="RUN_DIR",
+                    help="start from this run's best path and search step")
+    ap.add_argument("--warm-start-factor", type=float, default=1.0,
+                    help="scale of the warm start's search step (default 1)")
+    ap.add_argument("--backend", choices=("process", "ray"), default="process")
+    ap.add_argument("--ray-address", default="", help="Ray cluster (default: start a local one)")
+    ap.add_argument("--no-noise", action="store_true", help="simulated sensor without noise")
+    ap.add_argument("--no-report", action="store_true", help="do not write the report")
+    ap.add_argument("--harness", action="store_true",
+                    help="a whole harness (issue 13): not available yet")
+    return ap
+
+
+def make_pool(backend: str, workers: int, spec: WorldSpec, ray_address: str = "") -> Any:
+    """The workers: processes (WorkerPool) or Ray actors (RayPool), each set up with spec."""
+    if backend == "ray":
+        from harness_learning.offline.ray_pool import RayPool
+
+        return RayPool(workers, setup_worker, (spec,), address=ray_address or None)
+    return WorkerPool(workers, setup_worker, (spec,))
+
+
+class OfflineLearning:
+    """The run of `args` (parsed by :func:`parser`): learner, memory, cell, loop."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        if args.workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        if args.harness:
+            raise ValueError("--harness: learning a whole harness offline is not available "
+                             "yet (issue 13)")
+        self.args = args
+        self.task = hl_path.load_task(_task_file(args.task, args.tasks_dir))
+        self.spec = WorldSpec(board_file=str(args.board),
+                              task=str(_task_file(args.task, args.tasks_dir)),
+                              tasks_dir=args.tasks_dir,
+                              board_overrides=tuple(args.board_override),
+                              noise=not args.no_noise)
+        self.spec.board()  # a bad board file or override is refused before the run starts
+        self.memory = RunMemory(args.run_dir)
+        config = load_learner_config(args.learner_config, seed=None if args.seed < 0 else
+                                     args.seed, population=args.population or None,
+                                     elite=args.elite or None, kind=args.learner or None)
+        self.warm = None
+        if args.warm_start and not (args.resume and self.memory.has_progress()):
+            self.warm = load_warm_start(args.warm_start, self.task, args.warm_start_factor)
+            self.learner = start_warm_learner(self.memory, self.task, config, self.warm,
+                                              args.budget)
+        else:
+            self.learner = start_learner(self.memory, self.task, config, args.resume,
+                                         args.budget)
+        self.seed = self.learner.config.seed
+        self._started = time.monotonic()
+        self._done_at_start = self.learner.trials
+
+    def describe(self) -> str:
+        c = self.learner.config
+        what = (f"resuming {self.memory.run_dir}: {self.learner.trials} trials done"
+                if self.learner.trials else f"new run in {self.memory.run_dir}")
+        board = " ".join(self.spec.board_overrides)
+        return (f"{what} (task {self.task.name}, learner {c.kind}, population {c.population}, "
+                f"budget {c.budget}, seed {c.seed}, {self.args.workers} {self.args.backend} "
+                f"workers{', board ' + board if board else ''})"
+                + (f"\n{self.warm.describe()}" if self.warm else ""))
+
+    def on_trial(self, trial: Trial, clock: TrialClock) -> None:
+        k, budget = trial.index + 1, self.learner.config.budget
+        records = self.loop.records
+        print(trial_line(k, budget, trial.generation, trial.result.score,
+                         best_score(self.learner.result, records), initial_score(records))
+              + ("" if trial.result.ok else f" ({trial.result.message})"), flush=True)
+        print(progress_line(k, budget, self.learner.trials - self._done_at_start,
+                            time.monotonic() - self._started, clock).split(", supervisor")[0],
+              flush=True)
+
+    def run(self, pool: Any) -> dict[str, Any]:
+        """Learn with `pool`'s workers until the learner stops; the stop reasons."""
+        cell = WorldCell(self.spec, pool, self.seed)
+        self.loop = LearningLoop(self.learner, cell, self.memory, self.task,
+                                 on_trial=self.on_trial)
+        self._started = time.monotonic()
+        return self.loop.run()
+
+
+def _task_file(task: str, tasks_dir: str) -> FsPath:
+    candidate = FsPath(task)
+    return (candidate if candidate.suffix in (".yaml", ".yml")
+            else FsPath(tasks_dir) / f"{task}.yaml")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        learning = OfflineLearning(args)
+        print(learning.describe(), flush=True)
+        with make_pool(args.backend, args.workers, learning.spec, args.ray_address) as pool:
+            reasons = learning.run(pool)
+    except KeyboardInterrupt:
+        print(f"learn_offline: interrupted; the finished trials are in {args.run_dir} "
+              "(--resume continues)", file=sys.stderr)
+        return 130
+    except (RuntimeError, ValueError, OSError) as error:
+        print(f"learn_offline: {error}", file=sys.stderr)
+        return 1
+    print(f"learning stopped: {reasons}; run directory {args.run_dir}", flush=True)
+    if not args.no_report:
+        from harness_learning import report
+
+        report.write_report(args.run_dir)
+        print(f"report written to {args.run_dir}", flush=True)
+    return 0

@@ -1,0 +1,142 @@
+"""The learning loop's cell on the simulated world, without ROS: trials in worker processes.
+
+Each worker process builds its own :class:`~harness_learning.sim.World` from the board config
+(with the run's overrides) and a :class:`~harness_learning.sim.runner.Runner`, and puts it in
+the task's start state once (:func:`setup_worker`). A trial (:func:`world_trial`) is what
+SimCell does through sim_node, done on the world directly: the runner executes the path with
+the learning server's code (tare, force-limit stop, resampling, measured waypoint times) and
+the trial's noise seed, the bundle is released and left to settle, the insertion is the
+world's ground truth ``cable_in_clip`` (the simulated camera's mask is not rendered), and the
+start state is restored.
+
+Worker-count independence: trial k of a run gets the noise seed
+:func:`trial_noise_seed` (run seed, k), whichever worker performs it, and every worker's
+start state is built the same way from a fresh world; :class:`WorldCell.perform_batch`
+returns the outcomes in the candidates' order. So 1 and N workers make the same trials.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path as FsPath
+from typing import Any
+
+import numpy as np
+import yaml
+
+from harness_learning.learning_loop import TrialOutcome
+from harness_learning.offline.board_overrides import apply_overrides
+from harness_learning.path import Path
+
+SETTLE_TIME = 0.3  # [s] of simulated time after the release, before the clip is checked
+NOISE_SEED_STRIDE = 1_000_000  # trial noise seeds of run seed s: s·stride + k
+
+
+def trial_noise_seed(run_seed: int, trial_index: int) -> int:
+    """The sensor-noise seed of trial `trial_index` (0-based) of a run with `run_seed`."""
+    return int(run_seed) * NOISE_SEED_STRIDE + int(trial_index)
+
+
+@dataclass(frozen=True)
+class WorldSpec:
+    """What every worker builds: board_file (board.yaml) changed by board_overrides (see
+    harness_learning.offline.board_overrides), the task (a name in tasks_dir or a .yaml path),
+    the sensor noise on or off, world_seed (the world's own noise stream while the start
+    states are built)."""
+
+    board_file: str
+    task: str
+    tasks_dir: str | None = None
+    board_overrides: tuple[str, ...] = ()
+    noise: bool = True
+    world_seed: int = 0
+
+    def board(self) -> Any:
+        """The BoardConfig (overrides applied); raises naming the bad key or value."""
+        from harness_learning.sim.config import board_config_from_dict
+
+        raw = yaml.safe_load(FsPath(self.board_file).read_text())
+        return board_config_from_dict(apply_overrides(raw, self.board_overrides))
+
+
+@dataclass(frozen=True)
+class TrialJob:
+    """One trial for a worker: positions (N_p, 3) [m] in the task frame, its noise seed."""
+
+    spec: WorldSpec
+    positions: np.ndarray
+    noise_seed: int
+
+
+class _Worker:
+    """This process' world and runner, in the task's start state."""
+
+    spec: WorldSpec | None = None
+    runner: Any = None
+
+
+def setup_worker(spec: WorldSpec) -> None:
+    """Build this process' world and its task's start state (a worker's initializer)."""
+    from harness_learning.sim import World
+    from harness_learning.sim.runner import Runner
+
+    world = World(spec.board(), seed=spec.world_seed, noise=spec.noise)
+    runner = Runner(world, tasks_dir=spec.tasks_dir)
+    runner.prepare(spec.task)
+    _Worker.spec, _Worker.runner = spec, runner
+
+
+def world_trial(job: TrialJob) -> TrialOutcome:
+    """One trial in this process' world (see the module docstring)."""
+    if _Worker.spec != job.spec:
+        setup_worker(job.spec)
+    runner = _Worker.runner
+    world = runner.world
+    task = runner.task(job.spec.task)
+    t0 = time.monotonic()
+    result = runner.run_task(job.spec.task, np.asarray(job.positions, dtype=float),
+                             noise_seed=job.noise_seed)
+    t1 = time.monotonic()
+    inserted, message = False, ("" if result.success else f"execute failed: {result.message}")
+    if result.success:
+        if world.grasped is not None:
+            world.release()
+        world.step(world.joint_positions, n=max(1, round(SETTLE_TIME / world.dt)))
+        inserted = bool(world.cable_in_clip(task.cable, task.clip))
+        message = "" if inserted else f"not inserted in {task.clip}"
+    t2 = time.monotonic()
+    runner.prepare(job.spec.task)  # back to the start state
+    times = np.asarray(result.waypoint_times, dtype=float)
+    bias = np.asarray(result.bias, dtype=float)
+    return TrialOutcome(
+        success=bool(result.success), insertion=inserted,
+        forces=np.asarray(result.forces if result.success else [], dtype=float),
+        duration=float(result.duration),
+        waypoint_times=times if times.size == len(job.positions) and result.success else None,
+        message=message,
+        timing={"execute": t1 - t0, "picture": t2 - t1, "restore": time.monotonic() - t2},
+        extra={"noise_seed": job.noise_seed, "worker": os.getpid(),
+               "bias": {"force": bias[:3].tolist(), "torque": bias[3:].tolist()}})
+
+
+class WorldCell:
+    """The cell of the offline loop: trials in `pool` (a WorkerPool or RayPool set up with
+    :func:`setup_worker` and `spec`), noise seeds from `run_seed`."""
+
+    def __init__(self, spec: WorldSpec, pool: Any, run_seed: int) -> None:
+        self.spec, self.pool, self.run_seed = spec, pool, int(run_seed)
+
+    def prepare(self) -> None:
+        """The workers build their worlds when the pool starts; nothing more to do."""
+
+    def perform(self, path: Path, trial_index: int) -> TrialOutcome:
+        return self.perform_batch([path], trial_index)[0]
+
+    def perform_batch(self, paths: Sequence[Path], first_index: int) -> list[TrialOutcome]:
+        """The outcomes of `paths` in their order; trial first_index + k for the k-th."""
+        jobs = [TrialJob(self.spec, p.positions, trial_noise_seed(self.run_seed, first_index + k))
+                for k, p in enumerate(paths)]
+        return self.pool.map(world_trial, jobs)
