@@ -16,7 +16,7 @@ from typing import Any
 
 import yaml
 
-from harness_learning.quoting import quote
+from harness_learning.quoting import quote, quote_repr
 
 #: The +30 % perturbation of the issue's sim-to-real stand-in (pad friction, bundle stiffness,
 #: board friction).
@@ -70,10 +70,10 @@ def _targets(node: Any, parts: list[str], override: str) -> list[tuple[Any, Any]
     for k in keys:
         if (isinstance(node, dict) and k not in node) or (
                 isinstance(node, list) and not 0 <= k < len(node)):
-            raise ValueError(f"board override {quote(override)}: no {quote(str(k))} in the "
+            raise ValueError(f"board override {quote(override)}: no {quote_repr(k)} in the "
                              "board config")
         found += [(node, k)] if not rest else _targets(node[k], rest, override)
     if not keys:
-        raise ValueError(f"board override {quote(override)}: {quote(head)} does not name an "
+        raise ValueError(f"board override {quote(override)}: {quote_repr(head)} does not name an "
                          "entry of the board config")
     return found

@@ -1,0 +1,124 @@
+"""Warm start (issue 15): the new run starts from the source run's best path and its search
+step × factor; a source of another task or path shape is refused saying what differs. Board
+overrides for the perturbed board."""
+
+from __future__ import annotations
+
+import base64
+import pickle
+from dataclasses import replace
+from pathlib import Path as FsPath
+
+import numpy as np
+import pytest
+import yaml
+
+from harness_learning.learners import LearnerConfig
+from harness_learning.learners.box import BoxSpace
+from harness_learning.learning_loop import LearningLoop, TrialOutcome, start_learner
+from harness_learning.memory import RunMemory
+from harness_learning.offline.board_overrides import PERTURBED_BOARD, apply_overrides
+from harness_learning.offline.learn import CONFIG
+from harness_learning.path import Path, load_task, save_task
+from harness_learning.warm_start import load_warm_start, start_warm_learner
+
+TASK = load_task(CONFIG / "tasks" / "spc1.yaml")
+
+
+class ForceByDistance:
+    """A cell whose contact force grows with the distance of the free points from a target
+    (a smooth landscape with an optimum inside the boxes)."""
+
+    def __init__(self, target: np.ndarray) -> None:
+        self.target = target
+
+    def prepare(self) -> None:
+        pass
+
+    def perform(self, path: Path, trial_index: int) -> TrialOutcome:
+        d = float(np.linalg.norm(path.positions - self.target))
+        forces = 1.0 + 100.0 * d + 0.1 * np.sin(np.linspace(0.0, 3.0, 100))
+        return TrialOutcome(success=True, insertion=True, forces=forces, duration=1.0)
+
+
+def _source_run(run_dir: FsPath, kind: str, task=TASK, trials: int = 12):
+    memory = RunMemory(run_dir)
+    config = LearnerConfig(kind=kind, population=4, elite=2, step=0.004, budget=trials,
+                           seed=1, batch=4, reruns=1)
+    learner = start_learner(memory, task, config, resume=False)
+    space = BoxSpace(task.initial_path)
+    target = space.path(np.full(space.dim, 0.5)).positions
+    LearningLoop(learner, ForceByDistance(target), memory, task).run()
+    return learner
+
+
+@pytest.mark.parametrize("kind", ["cmaes", "bo", "ga"])
+def test_warm_start_takes_the_best_path_and_the_scaled_step(tmp_path: FsPath, kind) -> None:
+    source = _source_run(tmp_path / "sim", kind)
+    warm = load_warm_start(tmp_path / "sim", TASK, factor=2.0)
+    assert warm.path == source.result.path
+    assert warm.mean_score == pytest.approx(source.result.mean_score)
+    assert warm.trials == 12 and warm.source_kind == kind
+    mean_bound = float(BoxSpace(TASK.initial_path).bounds.mean())
+    state = source.state()
+    if kind == "cmaes":
+        sigma = pickle.loads(base64.b64decode(state["es"])).sigma
+        assert warm.step == pytest.approx(2.0 * sigma * mean_bound)
+    elif kind == "bo":
+        assert warm.step == pytest.approx(2.0 * state["length"] * mean_bound)
+    else:  # the GA has no adaptive step: the config's stays
+        assert warm.step is None
+    config = LearnerConfig(kind=kind, population=4, elite=2, step=0.01, budget=8, seed=2)
+    learner = start_warm_learner(RunMemory(tmp_path / "robot"), TASK, config, warm)
+    assert learner.state()["initial_path"] == warm.path.to_dict()
+    assert learner.config.step == pytest.approx(warm.step or 0.01)
+    if kind != "ga":  # the first candidates lie around the best path, not the task's own
+        z_best = BoxSpace(TASK.initial_path).z(warm.path)
+        z_first = np.mean([BoxSpace(TASK.initial_path).z(p) for p in learner.ask()], axis=0)
+        z_task = BoxSpace(TASK.initial_path).z(TASK.initial_path)
+        assert np.linalg.norm(z_first - z_best) < np.linalg.norm(z_first - z_task)
+
+
+def test_warm_start_refuses_another_task_or_path_shape(tmp_path: FsPath) -> None:
+    _source_run(tmp_path / "sim", "cmaes", trials=4)
+    other = load_task(CONFIG / "tasks" / "tpc1.yaml")
+    with pytest.raises(ValueError, match="learned task 'spc1', not 'tpc1'"):
+        load_warm_start(tmp_path / "sim", other)
+    fewer = replace(TASK, n_points=TASK.n_points - 1,
+                    waypoints=tuple(w for w in TASK.waypoints if w.index < TASK.n_points - 1))
+    with pytest.raises(ValueError, match=f"{TASK.n_points} points instead of "
+                                         f"{TASK.n_points - 1}"):
+        load_warm_start(tmp_path / "sim", fewer)
+    wider = replace(TASK, default_bound=2.0 * TASK.default_bound)
+    with pytest.raises(ValueError, match="another shape.*bound"):
+        load_warm_start(tmp_path / "sim", wider)
+    with pytest.raises(ValueError, match="not a run directory"):
+        load_warm_start(tmp_path / "nothing", TASK)
+    with pytest.raises(ValueError, match="factor must be a number > 0"):
+        load_warm_start(tmp_path / "sim", TASK, factor=0.0)
+
+
+def test_perturbed_board_overrides_scale_the_named_entries() -> None:
+    raw = yaml.safe_load((CONFIG / "board.yaml").read_text())
+    out = apply_overrides(raw, PERTURBED_BOARD)
+    assert out["fingers"]["pad_friction"] == pytest.approx(1.3 * raw["fingers"]["pad_friction"])
+    assert out["contact"]["friction"][0] == pytest.approx(1.3 * raw["contact"]["friction"][0])
+    assert out["contact"]["friction"][1:] == raw["contact"]["friction"][1:]
+    for name, cable in raw["cables"].items():
+        assert out["cables"][name]["bend_stiffness"] == pytest.approx(
+            1.3 * cable["bend_stiffness"])
+    assert raw["fingers"]["pad_friction"] != out["fingers"]["pad_friction"]  # a copy
+    assert apply_overrides(raw, ["fingers.grasp=weld"])["fingers"]["grasp"] == "weld"
+    for bad, message in (("fingers.pad_frictoin*=1.3", "no 'pad_frictoin'"),
+                         ("fingers.grasp*=2", "not a number to scale"),
+                         ("fingers.pad_friction*=x", "factor x is not a number"),
+                         ("fingers", "not KEY=VALUE")):
+        with pytest.raises(ValueError, match=message):
+            apply_overrides(raw, [bad])
+
+
+def test_save_task_round_trip_keeps_the_shape(tmp_path: FsPath) -> None:
+    """The run directory's task.yaml (what warm start compares) has the task's shape."""
+    save_task(TASK, tmp_path / "task.yaml")
+    assert load_task(tmp_path / "task.yaml").initial_path.mutable_indices == \
+        TASK.initial_path.mutable_indices
