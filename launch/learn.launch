@@ -11,6 +11,8 @@
   <arg name="rviz" default="false" doc="open rviz with the robot, the board and /harness/paths (red initial, grey explored, green best)"/>
   <arg name="budget" default="0" doc="[trials] largest number of executed paths; 0: the budget of the learner config (resume: the run's own)"/>
   <arg name="resume" default="false" doc="true: continue the run in run_dir from its checkpoint and trials; false: start from zero (run_dir must hold no trials)"/>
+  <arg name="warm_start" default="" doc="a run directory of the same task (e.g. learn_offline's in simulation): a new run starts from its best path and its learner's final search step × warm_start_factor; another task or path shape is refused; ignored on resume"/>
+  <arg name="warm_start_factor" default="1.0" doc="scale of the warm start's search step (CMA-ES sigma, BO trust region)"/>
   <arg name="seed" default="0" doc="seed of the learner's random source and of the simulated sensor noise"/>
   <arg name="run_dir" default="$(find harness_learning)/runs/$(arg task)" doc="run directory (created when missing)"/>
   <arg name="learner_config" default="$(find harness_learning)/config/learner.yaml" doc="learner kind, population, elite, step [m], score function, saturation, budget"/>
@@ -53,6 +55,8 @@
     <param name="population" value="$(arg population)"/>
     <param name="elite" value="$(arg elite)"/>
     <param name="resume" value="$(arg resume)"/>
+    <param name="warm_start" value="$(arg warm_start)"/>
+    <param name="warm_start_factor" value="$(arg warm_start_factor)"/>
     <param name="sim" value="$(arg sim)"/>
     <param name="report" value="$(arg report)"/>
     <param name="linger" value="$(arg linger)"/>

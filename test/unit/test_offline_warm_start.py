@@ -122,3 +122,16 @@ def test_save_task_round_trip_keeps_the_shape(tmp_path: FsPath) -> None:
     save_task(TASK, tmp_path / "task.yaml")
     assert load_task(tmp_path / "task.yaml").initial_path.mutable_indices == \
         TASK.initial_path.mutable_indices
+
+
+def test_supervisor_takes_the_warm_start_parameters() -> None:
+    from harness_learning.ros.supervisor_params import SupervisorParams
+
+    base = {"task_file": "t.yaml", "run_dir": "r", "learner_config": "l.yaml",
+            "camera_config": "c.yaml"}
+    params = SupervisorParams(**base, warm_start="/sim/run", warm_start_factor=0.5)
+    assert (params.warm_start, params.warm_start_factor) == ("/sim/run", 0.5)
+    with pytest.raises(ValueError, match=r"~warm_start_factor must be in \[0.001, 1000.0\]"):
+        SupervisorParams(**base, warm_start_factor=0.0)
+    launch = (CONFIG.parent / "launch" / "learn.launch").read_text()
+    assert '<param name="warm_start" value="$(arg warm_start)"/>' in launch

@@ -43,6 +43,7 @@ from harness_learning.trial_log import (
     progress_line,
     trial_line,
 )
+from harness_learning.warm_start import load_warm_start, start_warm_learner
 
 __all__ = ["Supervisor", "SupervisorParams", "build_cell", "main"]
 
@@ -77,8 +78,14 @@ class Supervisor:
         self.params = params
         self.task = hl_path.load_task(params.task_file)
         self.memory = RunMemory(params.run_dir)
-        self.learner = start_learner(self.memory, self.task, self._learner_config(),
-                                     params.resume, params.budget)
+        if params.warm_start and not (params.resume and self.memory.has_progress()):
+            warm = load_warm_start(params.warm_start, self.task, params.warm_start_factor)
+            rospy.loginfo("%s", warm.describe())
+            self.learner = start_warm_learner(self.memory, self.task, self._learner_config(),
+                                              warm, params.budget)
+        else:
+            self.learner = start_learner(self.memory, self.task, self._learner_config(),
+                                         params.resume, params.budget)
         if self.learner.trials:
             rospy.loginfo("resuming %s: %d trials done, generation %d", params.run_dir,
                           self.learner.trials, self.learner.generation)

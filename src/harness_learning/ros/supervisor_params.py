@@ -21,8 +21,10 @@ class SupervisorParams:
     config/learner.yaml; camera_config: config/camera.yaml (clip regions);
     budget: trial budget (0: the learner config's, or on resume the run's); seed, population,
     elite: learner overrides for a fresh run (-1 / 0: the config's); resume: continue the run
-    in run_dir; sim: the simulation cell (restore by reset_service) else the robot cell (restore
-    by the robot restore path and grasp_service);
+    in run_dir; warm_start: a run directory of the same task (e.g. learn_offline's) whose best
+    path and final search step × warm_start_factor a new run starts from ("" : none; ignored
+    on resume; harness_learning.warm_start); sim: the simulation cell (restore by
+    reset_service) else the robot cell (restore by the robot restore path and grasp_service);
     lift [m]: rise above the end before the picture move; move_speed [m/s] of the picture and
     restore moves; action_timeout [s] (ROS time) of one ExecutePath; connect_timeout [s] for
     the servers; restore_settle [s] (ROS time) of waiting after a simulation reset;
@@ -52,6 +54,8 @@ class SupervisorParams:
     population: int = 0
     elite: int = 0
     resume: bool = False
+    warm_start: str = ""
+    warm_start_factor: float = 1.0
     sim: bool = True
     execute_action: str = "/learning_server/execute_path"
     get_mask_service: str = "/camera_node/get_mask"
@@ -99,7 +103,8 @@ class SupervisorParams:
                                 ("connect_timeout", 1.0, 3600.0),
                                 ("restore_settle", 0.0, 10.0),
                                 ("heartbeat_timeout", 0.5, 600.0),
-                                ("server_wait", 0.0, 3600.0)):
+                                ("server_wait", 0.0, 3600.0),
+                                ("warm_start_factor", 1e-3, 1e3)):
             v = getattr(self, name)
             if not low <= v <= high:
                 raise ValueError(f"supervisor parameter ~{name} must be in [{low}, {high}], "
