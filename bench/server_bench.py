@@ -2,9 +2,11 @@
 """The learning server's own time per trial as a fraction of the path's duration.
 
 A 10-waypoint path whose trajectory lasts 10 s; per trial the server validates the goal,
-plans it (core cartesian_path + time_parametrize), builds the JointTrajectory message, and
-turns every wrench sample of the motion (1 kHz, the real sensor's rate) into contact force,
-then resamples to N_r. The same pure functions the node calls; no roscore needed.
+plans it (core cartesian_path + time_parametrize), builds the JointTrajectory message and
+serialises it (as the arm channel does before publishing), tares (the mean of 0.2 s of
+wrenches), turns every wrench sample of the motion (1 kHz, the real sensor's rate) into
+tared contact force, times the waypoint passes from the joint states (1 kHz, the Panda's
+rate) and resamples to N_r. The same pure functions the node calls; no roscore needed.
 Target: total <= 1 % of the path duration.
 
     python bench/server_bench.py [--trials 20] [--rate 1000]
@@ -13,6 +15,7 @@ Target: total <= 1 % of the path duration.
 from __future__ import annotations
 
 import argparse
+import io
 import time
 from pathlib import Path
 
@@ -22,7 +25,10 @@ from harness_learning import core
 from harness_learning.execution import (
     ForceRecorder,
     PathRequest,
+    interpolate_joints,
+    measured_waypoint_times,
     plan_path,
+    tare_bias,
     validate_path,
 )
 from harness_learning.robot_config import default_robot_config
@@ -65,22 +71,34 @@ def main() -> None:
     rng = np.random.default_rng(0)
     wrench_msgs = [convert.array_to_wrench(w, "ft_sensor")
                    for w in rng.normal(0.0, 2.0, (n_samples, 6))]
+    tare_samples = rng.normal(0.0, 2.0, (round(config.tare_window * args.rate), 6))
+    joint_times = np.arange(0.0, duration, 1e-3)
+    joint_samples = np.array([interpolate_joints(plan.times, plan.joints, t)
+                              for t in joint_times])
+    waypoint_joints = plan.joints[plan.waypoint_indices]
 
-    rows = {"validate": [], "plan": [], "message": [], "forces": [], "resample": []}
+    rows = {"validate": [], "plan": [], "message": [], "tare": [], "forces": [],
+            "waypoints": [], "resample": []}
     for _ in range(args.trials):
         checked, t = timed(validate_path, request, config)
         rows["validate"].append(t)
         trial_plan, t = timed(plan_path, kinematics, READY, checked, config.cartesian_step)
         rows["plan"].append(t)
-        _, t = timed(convert.joint_trajectory, config.joint_names, trial_plan.times,
-                     trial_plan.joints)
-        rows["message"].append(t)
-        recorder = ForceRecorder(config.d_sc, config.force_limit, core)
         start = time.perf_counter()
-        for msg in wrench_msgs:  # the wrench callback's work, sample by sample
-            recorder.add(convert.wrench_to_array(msg))
+        trajectory = convert.joint_trajectory(config.joint_names, trial_plan.times,
+                                              trial_plan.joints)
+        trajectory.serialize(io.BytesIO())
+        rows["message"].append(time.perf_counter() - start)
+        bias, t = timed(tare_bias, tare_samples)
+        rows["tare"].append(t)
+        recorder = ForceRecorder(config.d_sc, config.force_limit, core, bias=bias)
+        start = time.perf_counter()
+        for index, msg in enumerate(wrench_msgs):  # the wrench callback's work, one by one
+            recorder.add(convert.wrench_to_array(msg), index / args.rate)
         rows["forces"].append(time.perf_counter() - start)
-        _, t = timed(recorder.resampled, config.n_r)
+        _, t = timed(measured_waypoint_times, joint_times, joint_samples, waypoint_joints)
+        rows["waypoints"].append(t)
+        _, t = timed(recorder.resampled, config.n_r, 0.0, duration)
         rows["resample"].append(t)
 
     print(f"path: {len(WAYPOINTS)} waypoints, {len(plan.times)} trajectory points, "

@@ -14,26 +14,18 @@ from typing import Any
 
 import numpy as np
 
+from harness_learning.quoting import QUOTE_LIMIT, quote  # noqa: F401 (re-exported)
 from harness_learning.rotations import matrix_to_quaternion, quaternion_multiply
 
 # Re-exported: the server and the simulation runner time the waypoints with it.
 from harness_learning.waypoint_timing import measured_waypoint_times  # noqa: F401
 
 QUATERNION_TOLERANCE = 1e-3  # largest accepted | |q| - 1 | of a path orientation
-QUOTE_LIMIT = 200  # most characters of any input repeated in a message
 WRENCH_COMPONENTS = ("force.x", "force.y", "force.z", "torque.x", "torque.y", "torque.z")
 
 
 class GoalError(ValueError):
     """A goal that cannot be executed; the text names the field, index and value."""
-
-
-def quote(value: object, limit: int = QUOTE_LIMIT) -> str:
-    """str(value) cut to limit characters (the cut noted) and safe to serialise as UTF-8."""
-    text = str(value)
-    if len(text) > limit:
-        text = f"{text[:limit]}... ({len(text)} characters)"
-    return text.encode("utf-8", "backslashreplace").decode("utf-8")
 
 
 def tf2_frame(name: str) -> str:
@@ -43,7 +35,10 @@ def tf2_frame(name: str) -> str:
 
 def nonfinite_component(values: np.ndarray, labels: tuple[str, ...] | list[str]) -> str | None:
     """'label = value' of the first non-finite entry of values, or None when all are finite."""
-    for label, value in zip(labels, np.asarray(values, dtype=float).reshape(-1), strict=True):
+    numbers = np.asarray(values, dtype=float).reshape(-1).tolist()
+    if math.isfinite(sum(numbers)):  # the common case, fast (an overflowing sum looks below)
+        return None
+    for label, value in zip(labels, numbers, strict=True):
         if not math.isfinite(value):
             return f"{label} = {value}"
     return None
@@ -240,6 +235,11 @@ def _frame_transform(frame: str, base_frame: str,
     return transform
 
 
+def _metres(value: float) -> str:
+    """value [m] with 4 decimals, or 4 significant digits when huge (no 300-digit text)."""
+    return f"{value:.4f}" if abs(value) < 1e6 else f"{value:.4g}"
+
+
 def _check_workspace(positions: np.ndarray, config: ServerConfig) -> None:
     """GoalError naming the first waypoint coordinate outside the workspace box."""
     for index, point in enumerate(positions):
@@ -247,7 +247,7 @@ def _check_workspace(positions: np.ndarray, config: ServerConfig) -> None:
                                        config.workspace_max, strict=True):
             if not lo <= value <= hi:
                 raise GoalError(
-                    f"path.waypoints[{index}].position.{axis} = {value:.4f} m (in "
+                    f"path.waypoints[{index}].position.{axis} = {_metres(value)} m (in "
                     f"{config.base_frame}) is outside the workspace [{lo:g}, {hi:g}] m")
 
 
@@ -384,21 +384,24 @@ class ForceRecorder:
         self._limit = force_limit
         self._core = core
         self._forces: list[float] = []
+        self._stamps: list[float] = []
         self.bias = np.zeros(6) if bias is None else np.asarray(bias, dtype=float).reshape(6)
         self.latest = 0.0  # [N] last contact force
 
-    def add(self, wrench: np.ndarray) -> str | None:
-        """Records one wrench (6,) [N, N·m] in the sensor frame, minus the bias.
+    def add(self, wrench: np.ndarray, stamp: float | None = None) -> str | None:
+        """Records one wrench (6,) [N, N·m] in the sensor frame, minus the bias, measured at
+        stamp [s] (None: unknown).
 
         Returns the failure text when a component is not finite (the sample is not recorded)
         or the contact force exceeds the limit, else None.
         """
-        wrench = np.asarray(wrench, dtype=float).reshape(6)
+        wrench = np.asarray(wrench, dtype=float)
         bad = nonfinite_component(wrench, WRENCH_COMPONENTS)
         if bad is not None:
             return f"non-finite wrench: {bad}"
         force = float(self._core.contact_force(wrench - self.bias, self._d_sc))
         self._forces.append(force)
+        self._stamps.append(math.nan if stamp is None else float(stamp))
         self.latest = force
         if force > self._limit:
             return f"force limit exceeded: {force:.1f} N > {self._limit:.1f} N"
@@ -409,11 +412,28 @@ class ForceRecorder:
 
     @property
     def forces(self) -> np.ndarray:
-        """(N_s,) [N] the contact forces recorded so far, one per wrench sample."""
+        """(N_s,) [N] the contact forces recorded so far, one per wrench sample (the sim
+        runner's raw forces)."""
         return np.asarray(self._forces, dtype=float)
 
-    def resampled(self, n_r: int) -> np.ndarray:
-        """(n_r,) [N] the recorded forces resampled (DESIGN §7); GoalError when none came."""
-        if not self._forces:
+    def resampled(self, n_r: int, start: float | None = None,
+                  end: float | None = None) -> np.ndarray:
+        """(n_r,) [N] the recorded forces resampled (DESIGN §7); GoalError when none came.
+
+        start, end [s]: only the samples stamped within [start, end] (the motion itself, not
+        the wait before it or the rest after it). When every sample has a stamp, the forces
+        are first put on a uniform time grid of as many samples (linear interpolation), so a
+        stream with gaps or jitter is binned by time, as DESIGN §7 assumes of the sensor.
+        """
+        forces = np.asarray(self._forces, dtype=float)
+        stamps = np.asarray(self._stamps, dtype=float)
+        if start is not None or end is not None:
+            lo = -math.inf if start is None else start
+            hi = math.inf if end is None else end
+            inside = (stamps >= lo) & (stamps <= hi)
+            forces, stamps = forces[inside], stamps[inside]
+        if forces.size == 0:
             raise GoalError("no wrench sample was received while moving")
-        return np.asarray(self._core.resample_forces(np.asarray(self._forces), n_r), dtype=float)
+        if forces.size > 1 and np.all(np.isfinite(stamps)) and np.all(np.diff(stamps) > 0.0):
+            forces = np.interp(np.linspace(stamps[0], stamps[-1], forces.size), stamps, forces)
+        return np.asarray(self._core.resample_forces(forces, n_r), dtype=float)

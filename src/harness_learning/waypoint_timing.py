@@ -16,10 +16,12 @@ def measured_waypoint_times(times: np.ndarray, joints: np.ndarray,
     times (N,) [s] rising, joints (N, 7) [rad] the measured joint states, waypoint_joints
     (M, 7) [rad] the planned configuration of each waypoint, in path order. The passes are
     the monotone sequence of samples closest (Euclidean, summed over the waypoints) to the
-    waypoints, so a path that comes back near a waypoint is not matched out of order; the
-    earliest sample within tolerance [rad] of the closest wins (the arm resting at the end,
-    with encoder noise). Each pass is refined to the closest point on the segments to the
-    neighbouring samples, linear in time.
+    waypoints, so a path that comes back near a waypoint is not matched out of order. Where
+    the arm rests at a waypoint (samples within tolerance [rad] of the closest, encoder
+    noise), the first waypoint is passed when the arm leaves it (its departure: the path
+    starts there) and every other one when the arm arrives (the path ends on arrival). Each
+    pass is refined to the closest point on the segments to the neighbouring samples, linear
+    in time.
     """
     times = np.asarray(times, dtype=float).reshape(-1)
     if times.size == 0:
@@ -37,17 +39,40 @@ def measured_waypoint_times(times: np.ndarray, joints: np.ndarray,
     for index in reversed(best_before):
         passes.append(int(index[passes[-1]]))
     passes.reverse()
-    return np.array([_refined_time(times, joints, targets[m], i) for m, i in enumerate(passes)])
+    last = passes[1] if len(passes) > 1 else times.size - 1
+    while passes[0] < last and distance[0, passes[0] + 1] <= distance[0, passes[0]] + tolerance:
+        passes[0] += 1  # still resting at the start: it departs later
+    result = np.array([_refined_time(times, joints, targets[m], i) for m, i in enumerate(passes)])
+    if len(passes) > 1:  # a rest at the start or the end: between two samples, at their speed
+        result[0] = _edge_time(times, joints, targets[0], passes[0], +1, tolerance, result[0])
+        result[-1] = _edge_time(times, joints, targets[-1], passes[-1], -1, tolerance, result[-1])
+    return result
+
+
+def _edge_time(times: np.ndarray, joints: np.ndarray, target: np.ndarray, i: int, side: int,
+               tolerance: float, default: float) -> float:
+    """[s] when the arm left (side +1) or reached (side -1) target, resting at sample i:
+    the moving sample next to it, i + side, moved back to target at the speed it had between
+    i + side and i + 2·side. default when sample i is not at rest or no such samples exist."""
+    near, far = i + side, i + 2 * side
+    if not (0 <= near < times.size and 0 <= far < times.size):
+        return default
+    if np.linalg.norm(joints[i] - target) > tolerance:
+        return default
+    span = abs(float(times[far] - times[near]))
+    speed = float(np.linalg.norm(joints[far] - joints[near])) / span if span > 0 else 0.0
+    if speed <= 0.0:
+        return default
+    gap = float(np.linalg.norm(joints[near] - target)) / speed  # [s] target to sample near
+    edge = float(times[near]) - side * gap
+    return min(max(edge, min(times[i], times[near])), max(times[i], times[near]))
 
 
 def _running_argmin(values: np.ndarray, tolerance: float) -> np.ndarray:
-    """(N,) for every i the index of the minimum of values[:i + 1], an earlier one kept
-    unless a later one is lower by more than tolerance."""
-    index = np.zeros(values.size, dtype=int)
-    for i in range(1, values.size):
-        best = index[i - 1]
-        index[i] = i if values[i] < values[best] - tolerance else best
-    return index
+    """(N,) for every i the first index j <= i whose value is within tolerance of the
+    minimum of values[:i + 1]."""
+    prefix = np.minimum.accumulate(values)  # non-increasing
+    return np.searchsorted(-prefix, -(prefix + tolerance), side="left").astype(int)
 
 
 def _refined_time(times: np.ndarray, joints: np.ndarray, target: np.ndarray, i: int) -> float:

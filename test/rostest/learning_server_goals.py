@@ -26,7 +26,7 @@ class LearningServerGoals(unittest.TestCase):
     def test_a_four_waypoint_path_succeeds_and_returns_the_forces_the_robot_published(self):
         h = self.h
         feedback_before = len(h.feedback)
-        state, result, t_sent, t_done = h.run(goal(PATH_A))
+        state, result, t_sent, _ = h.run(goal(PATH_A))
         self.assertEqual(state, GoalStatus.SUCCEEDED, result.message)
         self.assertTrue(result.success)
         self.assertEqual(result.message, "")
@@ -38,11 +38,16 @@ class LearningServerGoals(unittest.TestCase):
         rospy.sleep(0.05)
         reached = h.tcp_position(h.current_joints())
         self.assertLess(np.linalg.norm(reached - PATH_A[-1]), 1e-3, f"final TCP {reached}")
-        # The forces, recomputed from the published wrenches through DESIGN §6–7.
+        # The forces, recomputed from the published wrenches through DESIGN §6–7: those
+        # stamped from the command to the arrival at the last waypoint, on a uniform time grid.
         t_start = commands[0].header.stamp.to_sec()
-        wrenches = h.wrenches_between(t_start, t_done)
-        expected = core.resample_forces(core.contact_force(wrenches, h.config.d_sc),
-                                        h.config.n_r)
+        end = t_start + result.waypoint_times[-1]
+        stamped = [(s, w) for s, w in h.stamped_wrenches_since(t_start) if s <= end]
+        stamps = np.array([s for s, _ in stamped])
+        wrenches = np.array([w for _, w in stamped])
+        raw = core.contact_force(wrenches, h.config.d_sc)
+        on_grid = np.interp(np.linspace(stamps[0], stamps[-1], len(raw)), stamps, raw)
+        expected = core.resample_forces(on_grid, h.config.n_r)
         forces = np.asarray(result.forces)
         mean_gap = float(np.mean(np.abs(forces - expected)))
         rospy.loginfo(f"{len(wrenches)} wrenches; mean |forces - recomputed| = {mean_gap:.4f} N")

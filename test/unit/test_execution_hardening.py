@@ -159,11 +159,14 @@ def test_measured_passes_follow_uneven_speed_and_return_to_a_waypoint_in_order()
     np.testing.assert_allclose(late, knots + 0.1, atol=0.006)
 
 
-def test_measured_passes_take_the_first_arrival_at_a_resting_end() -> None:
+def test_measured_passes_are_the_departure_from_the_start_and_the_arrival_at_the_end() -> None:
     waypoints = np.array([READY, READY + 0.1])
     times, joints, _ = uneven_motion(waypoints, [1.0])
     passes = measured_waypoint_times(times, joints, waypoints)
     np.testing.assert_allclose(passes, [0.0, 1.0], atol=1e-9)
+    resting = np.vstack([np.tile(READY, (40, 1)), joints])  # 0.2 s at the start first
+    passes = measured_waypoint_times(np.arange(len(resting)) / 200.0, resting, waypoints)
+    np.testing.assert_allclose(passes, [0.2, 1.2], atol=1e-9)
     with pytest.raises(ValueError, match="at least one joint sample"):
         measured_waypoint_times(np.zeros(0), np.zeros((0, 7)), waypoints)
 
@@ -178,3 +181,12 @@ def test_ideal_robot_config_reads_the_drift_and_the_fault_components() -> None:
     ideal["nan_wrench_component"] = 6
     with pytest.raises(ValueError, match=r"nan_wrench_component must be in 0..5, got 6"):
         IdealRobotConfig.from_config(RobotConfig.from_dict(ROBOT_YAML), ideal)
+
+
+def test_measured_departure_and_arrival_fall_between_samples_at_the_arm_speed() -> None:
+    waypoints = np.array([READY, READY + 0.1])
+    times = np.arange(0.0, 1.6, 0.004)  # 250 Hz joint states
+    knots = [0.2013, 1.2013]  # the arm leaves and arrives between two samples
+    joints = np.array([[np.interp(t, knots, waypoints[:, j]) for j in range(7)] for t in times])
+    passes = measured_waypoint_times(times, joints, waypoints)
+    np.testing.assert_allclose(passes, knots, atol=1e-9)

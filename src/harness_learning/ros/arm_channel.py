@@ -59,6 +59,7 @@ class Execution:
     owner: object = None  # the action server the motion belongs to (its preempts stop it)
     start: float = 0.0  # [s] rospy time the trajectory was published
     last_wrench: float = 0.0  # [s] rospy time of the latest wrench (or start)
+    last_wrench_stamp: float = 0.0  # [s] header stamp of the latest wrench recorded
     commanded: bool = False  # the trajectory went out
     recording: bool = False  # wrench and joint samples are being collected
     held: bool = False  # a hold command went out
@@ -90,6 +91,7 @@ class ArmChannel:
         self._lock = threading.Lock()
         self._q: np.ndarray | None = None  # latest finite joint positions [rad]
         self._q_time = 0.0  # [s] rospy time the latest finite joint state arrived
+        self._q_stamp = 0.0  # [s] its header stamp
         self._joint_fault: str | None = None  # the latest joint state was not finite
         self._execution: Execution | None = None
         self._tare_samples: list[np.ndarray] | None = None  # collecting while not None
@@ -122,7 +124,7 @@ class ArmChannel:
                     self._fault_locked(execution, self._joint_fault, now)
                 return
             self._joint_fault = None
-            self._q, self._q_time = q, now
+            self._q, self._q_time, self._q_stamp = q, now, stamp
             if execution is not None and execution.recording:
                 execution.joint_times.append(stamp)
                 execution.joint_samples.append(q)
@@ -143,7 +145,9 @@ class ArmChannel:
             if bad is not None:
                 self._fault_locked(execution, f"non-finite wrench on {WRENCH_TOPIC}: {bad}", now)
                 return
-            failure = execution.recorder.add(wrench)
+            stamp = msg.header.stamp.to_sec() if not msg.header.stamp.is_zero() else now
+            execution.last_wrench_stamp = stamp
+            failure = execution.recorder.add(wrench, stamp)
             if failure is not None:
                 self._fault_locked(execution, failure, now)
 
@@ -337,7 +341,7 @@ class ArmChannel:
             with self._lock:
                 stop_message = execution.stop_message
                 preempted = execution.preempted or requested
-                q, q_time = self._q, max(self._q_time, execution.start)
+                q, q_time, q_stamp = self._q, max(self._q_time, execution.start), self._q_stamp
                 wrench_gap = now - execution.last_wrench
                 force = execution.recorder.latest
             elapsed = now - execution.start
@@ -348,8 +352,7 @@ class ArmChannel:
             error = joint_error(q, execution.plan.joints[-1]) if q is not None else float("inf")
             duration = execution.plan.duration
             if failure is None and elapsed >= duration and error <= cfg.joint_tolerance:
-                with self._lock:
-                    execution.recording = False
+                self._finish_recording(execution, q_stamp)
                 return Outcome("succeeded", "", elapsed)
             if failure is None and elapsed > duration + cfg.settle_time:
                 failure = (f"timeout: final point not reached within {elapsed:.2f} s "
@@ -370,6 +373,19 @@ class ArmChannel:
             except rospy.ROSInterruptException:
                 self.stop(execution)
                 return Outcome("aborted", "learning_server shut down during the motion", elapsed)
+
+    def _finish_recording(self, execution: Execution, arrival: float) -> None:
+        """Stops recording once a wrench stamped at or after arrival [s] (the joint state that
+        showed the end reached) came, or after sensor_timeout: the wrench of that instant
+        may arrive after the joint state."""
+        deadline = rospy.get_rostime().to_sec() + self.config.sensor_timeout
+        while rospy.get_rostime().to_sec() < deadline and not rospy.is_shutdown():
+            with self._lock:
+                if execution.last_wrench_stamp >= arrival:
+                    break
+            rospy.sleep(0.002)
+        with self._lock:
+            execution.recording = False
 
     def _gap_failure(self, now: float, q_time: float, wrench_gap: float) -> str | None:
         cfg = self.config

@@ -110,12 +110,17 @@ class LearningServer:
                         result: ExecutePathResult) -> None:
         count = len(execution.recorder)
         try:
-            forces = execution.recorder.resampled(self._config.n_r)
             times, joints = self._channel.joint_record(execution)
             if times.size == 0:
                 raise GoalError("no joint state was received while moving")
             plan = execution.plan
-            passes = measured_waypoint_times(times, joints, plan.joints[plan.waypoint_indices])
+            targets = np.vstack([plan.joints[:1], plan.joints[plan.waypoint_indices]])
+            measured = measured_waypoint_times(times, joints, targets)
+            departure = measured[0]  # [s] the arm left the trajectory's start
+            passes = np.maximum(measured[1:], departure)  # a waypoint at the start: departure
+            # The forces of the motion: from leaving the start to arriving at the last waypoint.
+            forces = execution.recorder.resampled(self._config.n_r, execution.start + departure,
+                                                  execution.start + passes[-1])
         except GoalError as error:
             result.message = str(error)
             self._server.set_aborted(result, result.message)

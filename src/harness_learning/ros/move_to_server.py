@@ -49,6 +49,7 @@ MARKER_TOPIC = "/harness/transit"
 MARKER_NS = "transit"
 MARKER_COLOR = ColorRGBA(0.1, 0.45, 0.95, 1.0)
 MARKER_WIDTH = 0.004  # [m]
+MAX_JOINT_ANGLE = 100.0  # [rad] a larger goal joint is garbage, refused before planning
 
 
 class MoveToServer:
@@ -82,6 +83,11 @@ class MoveToServer:
 
     def _goal(self, msg: MoveToGoal) -> TransitGoal:
         joints = np.asarray(msg.joints, dtype=float) if len(msg.joints) else None
+        if joints is not None:
+            for index, value in enumerate(joints[:7]):
+                if not abs(value) <= MAX_JOINT_ANGLE:
+                    raise GoalError(f"move_to.joints[{index}] = {value:g} rad is not a joint "
+                                    f"angle (|q| <= {MAX_JOINT_ANGLE:g} rad)")
         pose = None
         if msg.pose.header.frame_id:
             position, quat = convert.pose_from_msg(msg.pose)
