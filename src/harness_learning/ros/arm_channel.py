@@ -6,12 +6,10 @@ controller command publisher, the tf lookup, the start joints, the tare, sending
 the hold and the execution monitor (cancel, force limit, non-finite samples, stream gaps,
 settle timeout). One motion at a time: a second one is refused while one is executing.
 
-Every incoming sample is checked: a non-finite joint state or wrench (any component) is a
-fault of its stream, handled at once in the subscriber callback: the arm is held at the last
-finite joint state and the motion aborts with a message naming the topic and the component.
-A hold is never built from non-finite or out-of-limit joints. A command is serialised before
-it is published, so no trajectory can break the publisher; a failed publish is reported.
-All times are rospy times [s] (use_sim_time works); joints [rad], wrenches [N, N·m].
+A non-finite joint state or wrench (any component) is a fault of its stream, handled in the
+subscriber callback: hold at the last finite joint state, abort naming topic and component.
+Holds use only finite in-limit joints. Commands are serialised before publishing, so none can
+break the publisher; a failed publish is reported. Times: rospy [s]; joints [rad]; N, N·m.
 """
 
 from __future__ import annotations
