@@ -131,6 +131,20 @@ class WorkerPool:
         """Ids of the workers running a job now."""
         return [s.process.pid for s in self._slots if s.key is not None and s.process.pid]
 
+    def wait_ready(self) -> None:
+        """Block until every worker has set up (e.g. before timing a map)."""
+        for slot in self._slots:
+            while not slot.ready:
+                message = self._receive(slot) if slot.conn.poll(1.0) else _NOTHING
+                if message is None:
+                    self._replace(slot, {}, deque())  # raises: died while setting up
+                if message is not _NOTHING:
+                    _, ok, value = message
+                    if not ok:
+                        raise WorkerError(f"worker {slot.process.pid} failed setting up:\n"
+                                          f"{value}")
+                    slot.ready = True
+
     def map(self, fn: Callable[[Any], Any], jobs: Iterable[Any]) -> list[Any]:
         """[fn(job) for job in jobs], run in the workers; results in the jobs' order."""
         jobs = list(jobs)

@@ -96,7 +96,7 @@ def world_trial(job: TrialJob) -> TrialOutcome:
     runner = _Worker.runner
     world = runner.world
     task = runner.task(job.spec.task)
-    t0 = time.monotonic()
+    t0, cpu0 = time.monotonic(), time.process_time()
     result = runner.run_task(job.spec.task, np.asarray(job.positions, dtype=float),
                              noise_seed=job.noise_seed)
     t1 = time.monotonic()
@@ -119,6 +119,7 @@ def world_trial(job: TrialJob) -> TrialOutcome:
         message=message,
         timing={"execute": t1 - t0, "picture": t2 - t1, "restore": time.monotonic() - t2},
         extra={"noise_seed": job.noise_seed, "worker": os.getpid(),
+               "worker_cpu": time.process_time() - cpu0,
                "bias": {"force": bias[:3].tolist(), "torque": bias[3:].tolist()}})
 
 
