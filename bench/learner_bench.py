@@ -57,7 +57,7 @@ LEARNERS: dict[str, dict[str, Any]] = {
     "ga": {"kind": "ga", "population": 8, "elite": 4, "step": 0.01},  # the thesis' settings
     "cmaes": {"kind": "cmaes", "population": 8, "step": 0.01},
     "random": {"kind": "random", "population": 8},
-    "bo": {"kind": "bo", "batch": 4, "reruns": 1, "step": 0.01},
+    "bo": {"kind": "bo", "batch": 4, "reruns": 1, "trust_region": 1.0},
 }
 CHECKPOINTS = (16, 32, 64)  # [trials] at which the reported best is re-run
 RERUNS = 3  # runs of a best (and of the initial) path per evaluation
@@ -313,7 +313,8 @@ def main() -> None:
     # holds the C++ core); the parent holds no world, each child builds its own
     with mp.get_context("fork").Pool(min(args.workers, len(jobs))) as pool:
         starts = pool.map(initial_path, jobs)
-        learn_jobs = [{**j, "learner": name, "budget": args.budget, "base_config": base,
+        learn_jobs = [{**j, "learner": name, "base_config": base,
+                       "budget": LEARNERS[name].get("budget", args.budget),
                        "settings": dict(LEARNERS[name]),
                        "initial_scores": j["scores"]}
                       for j in starts if j["path"] is not None

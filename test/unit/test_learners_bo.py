@@ -71,7 +71,7 @@ def test_state_to_from_state_gives_identical_next_asks_and_future():
 
 
 def test_candidates_stay_in_their_boxes_and_never_move_fixed_points():
-    learner = bo(seed=2, step=0.03, batch=6, reruns=2)  # a trust region as large as the boxes
+    learner = bo(seed=2, trust_region=1.0, batch=6, reruns=2)  # the whole boxes
     lower = np.array([wp.lower for wp in INITIAL.waypoints])
     upper = np.array([wp.upper for wp in INITIAL.waypoints])
     fixed = [i for i in range(len(INITIAL)) if i not in SPACE.free]
@@ -107,7 +107,7 @@ def test_failures_are_constraints_the_learner_then_avoids():
     """Over 64 trials on a task where a sixth of the boxes fails, the learner lowers |S| and
     fails few trials: failed trials are a constraint of its model, not only −10⁶."""
     learner = bo(seed=1, budget=64, saturation_generations=100, score_kind="squared",
-                 step=0.012)
+                 trust_region=0.4)
     told = []
     while not learner.stop():
         for p in learner.ask():
@@ -123,13 +123,13 @@ def test_failures_are_constraints_the_learner_then_avoids():
 @pytest.mark.parametrize("seed", [0, 1])
 def test_the_feasibility_model_keeps_new_candidates_away_from_where_trials_failed(
         seed, monkeypatch):
-    """Same history (24 trials, 4-5 of them failed), trust region widened to the whole boxes:
+    """Same history (24 trials, some of them failed), trust region widened to the whole boxes:
     30 proposals avoid the failing half-space with the feasibility model and do not
     without it (P_SAFE = 0: every point counts as safe)."""
-    learner = bo(seed=seed, step=0.03, batch=8)
+    learner = bo(seed=seed, trust_region=1.0, batch=8)
     for _ in range(3):
         run_generation(learner)
-    assert sum(not r.all_ok for r in learner.records) >= 3
+    assert sum(not r.all_ok for r in learner.records) >= 2
     state = json.loads(json.dumps(learner.state()))
     unsafe_share = {}
     for p_safe in (0.8, 0.0):
@@ -174,11 +174,11 @@ def test_a_learner_whose_trials_all_fail_keeps_searching_until_its_budget():
 
 def test_the_factory_and_the_config_file_know_the_learner(tmp_path):
     f = tmp_path / "learner.yaml"
-    f.write_text("kind: bo\nbatch: 5\nreruns: 2\nstep: 0.008\nbudget: 32\n")
+    f.write_text("kind: bo\nbatch: 5\nreruns: 2\ntrust_region: 0.25\nbudget: 32\n")
     config = load_learner_config(f)
     learner = make_learner(INITIAL, config)
     assert isinstance(learner, TrustRegionLearner) and len(learner.ask()) == 5
-    assert learner.length == pytest.approx(0.008 / SPACE.bounds.mean())
+    assert learner.length == 0.25
 
 
 @pytest.mark.parametrize(("text", "message"), [
@@ -189,6 +189,7 @@ def test_the_factory_and_the_config_file_know_the_learner(tmp_path):
     ("step: -0.01\n", "learner step must be > 0 m, got -0.01"),
     ("batch: 1\n", "learner batch must be >= 2, got 1"),
     ("reruns: 4\n", r"learner reruns must be in 1..batch-1 \(3\), got 4"),
+    ("trust_region: 0\n", r"learner trust_region must be in \(0, 1\] \(share of a box\), got 0"),
     ("budget: ten\n", "learner budget must be an integer, got 'ten'"),
 ])
 def test_bad_learner_config_is_refused_naming_the_key_and_the_value(tmp_path, text, message):

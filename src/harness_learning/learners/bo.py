@@ -26,11 +26,12 @@ One generation is ``batch`` paths, in run order:
 The score GP models y = −ln|S| of every successful run (a relative model of |S|, so the N⁴ of
 peak_mean_variance does no harm); the feasibility GP models ±1 for every run (motion and
 insertion succeeded or not). The trust region's half-side L (box units, initially
-``step``/mean bound) halves after a generation with any failed trial (failures shrink the
-region explored around them), grows ×GROW after SUCCESS_TOLERANCE consecutive generations
-that improved the centre's mean, halves after FAILURE_TOLERANCE generations without
-improvement, and stays within [L_0·MIN_LENGTH_FRACTION, MAX_LENGTH]: the learner never stops
-before its budget or saturation. Each change is logged and kept in ``events``.
+``trust_region``, by default the whole box: broad while nothing failed) halves after a
+generation with any failed trial (failures shrink the region explored around them), grows
+×GROW after SUCCESS_TOLERANCE consecutive generations that improved the centre's mean,
+halves after FAILURE_TOLERANCE generations without improvement, and stays within
+[L_0·MIN_LENGTH_FRACTION, MAX_LENGTH]: the learner never stops before its budget or
+saturation. Each change is logged and kept in ``events``.
 Box coordinates (``box.py``): z = (p − centre)/bound ∈ [−1, 1]; fixed points never move.
 All randomness comes from one numpy Generator seeded by the config and saved in the state.
 """
@@ -131,7 +132,7 @@ class TrustRegionLearner(Learner):
         self.config = config or LearnerConfig(kind="bo")
         self.initial_path = initial_path
         self.space = BoxSpace(initial_path)
-        self._length0 = min(MAX_LENGTH, self.config.step / float(self.space.bounds.mean()))
+        self._length0 = min(MAX_LENGTH, self.config.trust_region)
         self.rng = np.random.default_rng(self.config.seed)
         self._generation = 0
         self._trials = 0

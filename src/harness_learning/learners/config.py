@@ -27,8 +27,9 @@ class LearnerConfig:
     """kind: "ga", "cmaes", "bo" or "random"; population: paths per generation (ga, cmaes,
     random); elite: best
     paths kept and re-executed (ga); step [m]: largest change of one coordinate per mutation
-    (ga), initial sigma (cmaes) or initial half-side of the trust region (bo); batch: paths
-    per generation (bo), of which at most ``reruns`` re-run the best paths; score_kind:
+    (ga) or initial sigma (cmaes); batch: paths per generation (bo), of which at most
+    ``reruns`` re-run the best paths; trust_region: initial half-side of bo's trust region
+    as a share of each box's half-side (1: the whole box around the path); score_kind:
     DESIGN §8 name; saturation_epsilon (relative) and saturation_generations (G): stop when
     the best mean score improves less than ε·|S| over G generations; budget: largest number
     of trials; seed: of the random source."""
@@ -44,6 +45,7 @@ class LearnerConfig:
     seed: int = 0
     batch: int = 4
     reruns: int = 1
+    trust_region: float = 1.0
 
     def __post_init__(self) -> None:
         if self.kind not in LEARNER_KINDS:
@@ -69,12 +71,15 @@ class LearnerConfig:
         if not 1 <= self.reruns < self.batch:
             raise ValueError(f"learner reruns must be in 1..batch-1 ({self.batch - 1}), "
                              f"got {self.reruns}")
-        for name in ("step", "saturation_epsilon"):
+        for name in ("step", "saturation_epsilon", "trust_region"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise ValueError(f"learner {name} must be a finite number, got {_q(v)}")
         if self.step <= 0.0:
             raise ValueError(f"learner step must be > 0 m, got {self.step}")
+        if not 0.0 < self.trust_region <= 1.0:
+            raise ValueError(f"learner trust_region must be in (0, 1] (share of a box), "
+                             f"got {self.trust_region}")
         if self.saturation_epsilon < 0.0:
             raise ValueError(f"learner saturation_epsilon must be >= 0, "
                              f"got {self.saturation_epsilon}")
