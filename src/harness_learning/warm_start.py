@@ -5,10 +5,12 @@ harness_learning.memory: task.yaml, checkpoint.json, trials.jsonl): its learner 
 exactly as a resume would, and its best path (the learner's result) becomes the new run's
 initial path. Where the source learner has an adaptive search step — CMA-ES's σ, the trust
 region's half-side of the BO learner — its final value, converted to metres (box units ×
-the mean box half-side) and multiplied by ``factor``, becomes the new learner's ``step``;
-the GA and random search have none and keep the config's. The search boxes stay the task's
-(a path's waypoints carry their box centres). The learned model itself (CMA-ES's covariance,
-the GP's observations) is not carried over: the new board's scores are new.
+the mean box half-side) and multiplied by ``factor``, becomes the new learner's: ``step``
+(the CMA-ES's initial σ, the GA's mutation size) or, for a BO target, ``trust_region`` (the
+share of a box, at most 1); the GA and random search have none and keep the config's. The
+search boxes stay the task's (a path's waypoints carry their box centres). The learned model
+itself (CMA-ES's covariance, the GP's observations) is not carried over: the new board's
+scores are new.
 
 A source run of another task, or of a path of another shape (number of points, which points
 are mutable, their boxes, the frame), is refused with what differs.
@@ -53,9 +55,16 @@ class WarmStart:
         """[m] the new learner's step (source_step × factor), None: the config's."""
         return None if self.source_step is None else self.source_step * self.factor
 
-    def config(self, config: LearnerConfig) -> LearnerConfig:
-        """`config` with the warm step (when there is one)."""
-        return config if self.step is None else replace(config, step=self.step)
+    def config(self, config: LearnerConfig, path: Path | None = None) -> LearnerConfig:
+        """`config` with the warm step (when there is one): ``step`` [m], or for the BO
+        learner ``trust_region`` (step / mean box half-side of `path`, default the warm
+        path, at most 1)."""
+        if self.step is None:
+            return config
+        if config.kind == "bo":
+            mean_bound = float(BoxSpace(path or self.path).bounds.mean())
+            return replace(config, trust_region=min(1.0, self.step / mean_bound))
+        return replace(config, step=self.step)
 
     def describe(self) -> str:
         step = ("the config's step" if self.step is None else

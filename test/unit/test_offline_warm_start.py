@@ -71,7 +71,12 @@ def test_warm_start_takes_the_best_path_and_the_scaled_step(tmp_path: FsPath, ki
     config = LearnerConfig(kind=kind, population=4, elite=2, step=0.01, budget=8, seed=2)
     learner = start_warm_learner(RunMemory(tmp_path / "robot"), TASK, config, warm)
     assert learner.state()["initial_path"] == warm.path.to_dict()
-    assert learner.config.step == pytest.approx(warm.step or 0.01)
+    if kind != "bo":
+        assert learner.config.step == pytest.approx(warm.step or 0.01)
+    bo = start_warm_learner(RunMemory(tmp_path / "robot_bo"), TASK,
+                            replace(config, kind="bo"), warm)
+    assert bo.config.trust_region == pytest.approx(
+        min(1.0, warm.step / mean_bound) if warm.step else 1.0)
     if kind != "ga":  # the first candidates lie around the best path, not the task's own
         z_best = BoxSpace(TASK.initial_path).z(warm.path)
         z_first = np.mean([BoxSpace(TASK.initial_path).z(p) for p in learner.ask()], axis=0)
