@@ -28,7 +28,6 @@ import argparse
 import inspect
 import json
 import math
-import multiprocessing as mp
 import os
 import platform
 import subprocess
@@ -48,6 +47,7 @@ from harness_learning.learners import (
     make_learner,
 )
 from harness_learning.learners.box import BoxSpace
+from harness_learning.offline.pool import WorkerPool
 from harness_learning.path import Path
 from harness_learning.sim import World, load_board_config
 from harness_learning.sim.runner import PACKAGE_ROOT, Runner
@@ -309,9 +309,9 @@ def main() -> None:
     jobs = [{"task": t, "initial": i, "seed": s, "score_kind": base["score_kind"]}
             for s in args.seeds for t in args.tasks for i in args.initial]
     t0 = time.perf_counter()
-    # fork: a spawned child would find the source package before the devel space's (which
-    # holds the C++ core); the parent holds no world, each child builds its own
-    with mp.get_context("fork").Pool(min(args.workers, len(jobs))) as pool:
+    # harness_learning.offline's pool (spawned workers given the devel space's package, each
+    # building its own world; a worker that dies costs its job only, run again in a new one)
+    with WorkerPool(min(args.workers, len(jobs))) as pool:
         starts = pool.map(initial_path, jobs)
         learn_jobs = [{**j, "learner": name, "base_config": base,
                        "budget": LEARNERS[name].get("budget", args.budget),
