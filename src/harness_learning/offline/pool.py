@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
 import sys
 import traceback
 from collections import deque
@@ -37,7 +38,9 @@ class WorkerDiedError(RuntimeError):
 
 def _serve(conn: Connection, initializer: Callable[..., Any] | None,
            initargs: Sequence[Any]) -> None:
-    """A worker's loop: set up, then (key, fn, job) in, (key, ok, value) out; None ends it."""
+    """A worker's loop: set up, then (key, fn, job) in, (key, ok, value) out; None ends it.
+    Ctrl-C is the parent's to handle (it closes the pool): the worker ignores SIGINT."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         if initializer is not None:
             initializer(*initargs)
