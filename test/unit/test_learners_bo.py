@@ -225,3 +225,13 @@ def test_failed_result_with_a_tempting_score_counts_as_a_failure():
     learner.tell([tempting] + [fixed_score_result(p, -50.0) for p in gen0 if p != gen0[1]])
     assert learner.result.path != gen0[1]
     assert gen0[1] not in learner.ask()
+
+
+def test_the_checkpoint_stays_small_keeping_penalties_of_the_best_paths_only():
+    learner = bo(seed=7, budget=64, saturation_generations=100)
+    while not learner.stop():
+        run_generation(learner)
+    kept = [r for r in learner.records if r.penalties.size]
+    assert len(learner.records) > 40 and len(kept) <= 8
+    assert learner._centre() in kept
+    assert len(json.dumps(learner.state())) < 400_000  # [characters]

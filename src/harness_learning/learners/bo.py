@@ -69,6 +69,8 @@ SUCCESS_TOLERANCE = 2
 FAILURE_TOLERANCE = 3  # generations without improvement before L halves
 MIN_LENGTH_FRACTION = 1.0 / 8.0  # smallest L as a fraction of the first
 MAX_LENGTH = 1.0  # [box units] largest L
+KEEP_PENALTIES = 8  # records of best mean that keep their per-sample penalties (the state
+# stays small: the centre's penalties are the only ones used, for the waypoint weights)
 IMPROVEMENT = 1e-3  # relative rise of the centre's mean score that counts as improving
 SCORE_NOISES = np.array([1e-4, 1e-3, 1e-2, 0.05, 0.2, 0.5])  # σ_n² on standardised targets
 FEASIBILITY_NOISES = np.array([0.05, 0.2, 0.5])  # σ_n² on the ±1 indicator
@@ -248,10 +250,21 @@ class TrustRegionLearner(Learner):
                 self._resize(0.5, f"{self._stalled} generations without improvement")
                 self._stalled = 0
         self._centre_score = score
+        self._drop_penalties()
         best = self._reported()
         self.best_history.append(best.mean_score if best else scoring.FAILURE_SCORE)
         self._generation += 1
         self._new_generation()
+
+    def _drop_penalties(self) -> None:
+        """Forget the penalties of all but the KEEP_PENALTIES successful records of best mean
+        (one that becomes the centre later moves its waypoints with uniform weights)."""
+        ranked = sorted((r for r in self._records if r.all_ok), key=lambda r: r.mean_score,
+                        reverse=True)
+        keep = {id(r) for r in ranked[:KEEP_PENALTIES]}
+        for r in self._records:
+            if id(r) not in keep and r.penalties.size:
+                r.penalties = np.zeros(0)
 
     def _resize(self, factor: float, why: str) -> None:
         old = self.length
