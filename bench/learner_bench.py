@@ -19,7 +19,8 @@ best-so-far curves |S_reported|/|S_0| over the trials (median and quartiles over
 
     python bench/learner_bench.py [--tasks spc1 tpc1] [--seeds 0 1 2] [--budget 64]
         [--learners ga cmaes random bo] [--initial own perturbed] [--workers 2]
-        [--json learner_bench.json] [--plot learner_bench.png]
+        [--json learner_bench.json] [--plot learner_bench.png] [--set bo.budget=32 ...]
+    python bench/learner_bench.py --summarise learner_bench.json   # table + plot of a (partial) run
 """
 
 from __future__ import annotations
@@ -287,11 +288,19 @@ def main() -> None:
     ap.add_argument("--initial", nargs="+", default=["own", "perturbed"],
                     choices=["own", "perturbed"])
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--summarise", metavar="JSON",
+                    help="only print the table and plot the curves of an earlier (partial) run")
     ap.add_argument("--set", nargs="*", default=[], metavar="LEARNER.KEY=VALUE",
                     help="change a learner's setting, e.g. bo.step=0.015")
     ap.add_argument("--json", default="learner_bench.json")
     ap.add_argument("--plot", default="learner_bench.png")
     args = ap.parse_args()
+    if args.summarise:
+        runs = json.loads(FsPath(args.summarise).read_text())["runs"]
+        print_table(summarise(runs))
+        plot(runs, args.plot)
+        print(f"{len(runs)} runs of {args.summarise}; wrote {args.plot}")
+        return
     base = load_learner_config(PACKAGE_ROOT / "config" / "learner.yaml").to_dict()
     for item in args.set:
         name, _, value = item.partition("=")
