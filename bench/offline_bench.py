@@ -12,10 +12,12 @@ warm: the sim-to-real stand-in. For each seed: learn_offline on the nominal boar
 friction each +30 %: offline.board_overrides.PERTURBED_BOARD) cold (the task's initial path)
 and warm (``--warm-start`` the nominal run, ``--warm-start-factor``), ``--budget`` trials
 each. Reduction after k trials: 1 − |S_best(k)|/|S_0|, S_best(k) the best successful trial's
-score in the first k, S_0 the cold run's first trial (the task's initial path on the
-perturbed board). Printed per seed: the cold run's final reduction, the warm run's first
-trial and the number of trials the warm run needs to reach the cold run's final reduction;
-the median over seeds of their ratio to the cold run's trials (the issue's target: ≤ 1/3).
+score in the first k, S_0 the mean score of the task's initial path on the perturbed board
+over its successful runs of INITIAL_RUNS (noise seeds apart from the runs'). A run directory
+that already holds its budget is not run again. Printed per seed: the cold run's final
+reduction, the warm run's first trial and the number of trials the warm run needs to reach
+the cold run's final reduction; the median over seeds of their ratio to the cold run's trials
+(the issue's target: ≤ 1/3).
 
     python bench/offline_bench.py speed [--task spc1] [--generations 2] [--population 8]
     python bench/offline_bench.py warm [--seeds 0 1 2] [--sim-budget 24] [--budget 24]
@@ -35,13 +37,19 @@ from typing import Any
 
 import numpy as np
 
-from harness_learning.learners import load_learner_config
-from harness_learning.learning_loop import LearningLoop, start_learner
+from harness_learning.learners import TrialResult, load_learner_config
+from harness_learning.learning_loop import LearningLoop, start_learner, trial_result
 from harness_learning.memory import RunMemory
 from harness_learning.offline import learn
 from harness_learning.offline.board_overrides import PERTURBED_BOARD
 from harness_learning.offline.pool import WorkerPool
-from harness_learning.offline.world_cell import WorldCell, WorldSpec, setup_worker
+from harness_learning.offline.world_cell import (
+    TrialJob,
+    WorldCell,
+    WorldSpec,
+    setup_worker,
+    world_trial,
+)
 from harness_learning.path import load_task
 
 CONFIG = learn.CONFIG
@@ -101,16 +109,36 @@ def speed(args: argparse.Namespace) -> None:
 
 
 def _curve(run_dir: FsPath, s0: float) -> list[float]:
-    """Reduction 1 − |S_best(k)|/|S_0| after each trial k (nan before a success)."""
+    """Reduction 1 − |S_best(k)|/s0 after each trial k (nan before a success); s0 = |S_0|."""
     best, out = np.inf, []
     for t in RunMemory(run_dir).read_trials():
         if t.result.ok:
             best = min(best, abs(t.result.score))
-        out.append(1.0 - best / abs(s0) if np.isfinite(best) else float("nan"))
+        out.append(1.0 - best / s0 if np.isfinite(best) else float("nan"))
     return out
 
 
+INITIAL_RUNS = 3  # runs of the task's initial path on the perturbed board for S_0
+INITIAL_NOISE = 90_000_000  # their noise seeds start here (the runs' trials: seed·10⁶ + k)
+
+
+def initial_scores(task: str, overrides: tuple[str, ...], workers: int) -> list[TrialResult]:
+    """INITIAL_RUNS trials of the task's own initial path on the board with `overrides`."""
+    spec = WorldSpec(board_file=str(CONFIG / "board.yaml"), task=task, board_overrides=overrides)
+    path = load_task(CONFIG / "tasks" / f"{task}.yaml").initial_path
+    jobs = [TrialJob(spec, path.positions, INITIAL_NOISE + k) for k in range(INITIAL_RUNS)]
+    with WorkerPool(workers, setup_worker, (spec,)) as pool:
+        outcomes = pool.map(world_trial, jobs)
+    kind = load_learner_config(CONFIG / "learner.yaml").score_kind
+    return [trial_result(path, o, kind) for o in outcomes]
+
+
 def _learn(argv: list[str]) -> None:
+    run_dir = FsPath(argv[argv.index("--run-dir") + 1])
+    budget = int(argv[argv.index("--budget") + 1])
+    if RunMemory(run_dir).has_progress() and RunMemory(run_dir).n_trials >= budget:
+        print(f"{run_dir}: {budget} trials done already", flush=True)
+        return
     print("learn_offline " + " ".join(argv), flush=True)
     code = learn.main(argv)
     if code:
@@ -124,6 +152,9 @@ def warm(args: argparse.Namespace) -> None:
         common += ["--learner", args.learner]
     perturbed = [x for o in PERTURBED_BOARD for x in ("--board-override", o)]
     rows = []
+    initial = initial_scores(args.task, PERTURBED_BOARD, args.workers)
+    print("initial path on the perturbed board: "
+          + ", ".join(f"{r.score:.1f}" if r.ok else f"failed ({r.message})" for r in initial))
     for seed in args.seeds:
         s = ["--seed", str(seed)]
         nominal, cold, hot = (out / f"seed{seed}_{n}" for n in ("nominal", "cold", "warm"))
@@ -132,15 +163,15 @@ def warm(args: argparse.Namespace) -> None:
         _learn([*common, *s, *perturbed, "--budget", str(args.budget), "--run-dir", str(hot),
                 "--warm-start", str(nominal), "--warm-start-factor",
                 str(args.warm_start_factor)])
-        first = RunMemory(cold).read_trials()[0].result
-        if not first.ok:
-            rows.append({"seed": seed, "why": f"the initial path fails on the perturbed board: "
-                         f"{first.message}"})
+        oks = [r.score for r in initial if r.ok]
+        if not oks:
+            rows.append({"seed": seed, "why": "the initial path fails on the perturbed board"})
             continue
-        c, w = _curve(cold, first.score), _curve(hot, first.score)
+        s0 = float(np.mean(np.abs(oks)))
+        c, w = _curve(cold, s0), _curve(hot, s0)
         target = c[-1]
         reached = next((k + 1 for k, v in enumerate(w) if v >= target), None)
-        rows.append({"seed": seed, "cold_final": target, "warm_first": w[0],
+        rows.append({"seed": seed, "s0": s0, "cold_final": target, "warm_first": w[0],
                      "warm_final": w[-1], "warm_trials_to_cold_final": reached,
                      "cold_trials": len(c), "cold_curve": c, "warm_curve": w})
     print(f"\nwarm vs cold on the perturbed board ({', '.join(PERTURBED_BOARD)}), "
