@@ -74,7 +74,7 @@ clips:
     chamfer: 0.0060           # [m] height of the 45° guide above the lips
     lip_thickness: 0.0012     # [m] the two sprung lips closing the channel from above
     lip_stiffness: 0.006      # [N·m/rad] hinge spring of each lip
-    lip_damping: 2.0e-5       # [N·m·s/rad] hinge damping of each lip
+    lip_damping: 1.0e-4       # [N·m·s/rad] hinge damping of each lip (slow snap: no 1 mm bites)
     lip_preload: 0.20         # [rad] spring pre-load holding a closed lip on its stop
     lip_max_angle: 1.55       # [rad] largest opening (downwards into the channel, ~against the wall)
     routing: [spc, tpc, epc]  # bundles routed through the clip, in this order
@@ -89,7 +89,7 @@ clips:
     chamfer: 0.0060
     lip_thickness: 0.0012
     lip_stiffness: 0.006
-    lip_damping: 2.0e-5
+    lip_damping: 1.0e-4
     lip_preload: 0.20
     lip_max_angle: 1.55
     routing: [spc, tpc, epc]
@@ -104,11 +104,27 @@ contact:
   tolerance: 1.0e-5           # [1] solver stops when the relative cost improvement is below this
   weld_solref: [0.004, 1.0]   # [s, 1] stiffness of the finger–cable grasp constraint
 
-fingers:
+fingers:                      # thesis ch. 2.4: an elastic part on the cables, rigid strikers
   gap: 0.016                  # [m] opening between the finger plates (along the sensor y; as the URDF)
   plate: [0.008, 0.020]       # [m] plate thickness (sensor y), width (sensor x)
   mass: 0.35                  # [kg] everything below the sensor origin (plates, strikers)
-  grasp_radius: 0.020         # [m] grasp() takes the bundle whose axis is this close to the TCP
+  grasp: friction             # friction: the bundle slides through the pads; weld: glued (tests)
+  grasp_radius: 0.020         # [m] weld grasp only: takes the bundle axis this close to the TCP
+  hand_mass: 0.5              # [kg] flange + sensor, driven by the arm through a stiff weld
+  hand_solref: [0.004, 1.0]   # [s, 1] stiffness of that drive
+  pad_size: [0.020, 0.003, 0.0105]  # [m] pad along the bundle, thickness, height
+  pad_mass: 0.010             # [kg] each pad
+  pad_preload: 3.0            # [N] each pad's squeeze on the bundle
+  pad_stiffness: 300.0        # [N/m] pad spring: soft, so the squeeze barely changes with travel
+  pad_damping: 20.0           # [N·s/m] pad slide damping (closes at < 0.5 m/s: no tunnelling)
+  pad_friction: 0.8           # [1] pad–bundle sliding friction (drag ≈ 2 · preload · friction)
+  pad_solref: [0.004, 1.0]    # [s, 1] pad–bundle contact compliance (4 steps: < 1 mm penetration)
+  pad_travel: 0.0015          # [m] a closed pad yields this far outwards, then the finger is rigid
+  striker_clearance: 0.0015   # [m] play between the widest bundle and each striker
+  striker_length: 0.0025      # [m] the lower strikers' reach inwards from the pad faces
+  striker_friction: 0.3       # [1] striker–bundle sliding friction (rigid printed part)
+  striker_solref: [0.0025, 1.0]  # [s, 1] striker–bundle contact: stiffer than the pads
+  striker_width: 0.006        # [m] strikers along the bundle: short, so that it may tilt in them
 
 sensor:                       # the wrist F/T sensor (Nordbo-like)
   force_noise: 0.05           # [N] std of white noise on each force component

@@ -1,22 +1,25 @@
-# EPC second sub-path (thesis 6.4.2): the eleven-pole bundle, already in clip1, into clip2
-# on top of SPC and TPC. Re-grasp 0.52 m from the connector, on its axis where it lies after
-# epc1 (a grasp beside the axis holds the bundle off-centre: it jams on clip2's lip), lift
-# towards clip1, carry over clip2, press in until the lips close over it. Frame panda_link0;
-# positions [m].
+# EPC second sub-path (thesis 6.4.2): the eleven-pole bundle from clip1 into clip2. It starts
+# exactly where epc1 ends (fingers still closed, no re-grasp): the fingers slide along the
+# bundle out of clip1, which keeps holding it, carry it over clip2 and press it in.
+# epc1 and epc2 concatenate into the cable's one path. Hand-made, deliberately not optimal:
+# a slow, low exit from clip1 and a high transport (the bundle's free end hangs ahead of the
+# fingers and must clear clip2's guides). Two mutable points, the approach above clip2 fixed.
+# Frame panda_link0; positions [m].
 name: epc2
 cable: epc
 clip: clip2
 frame: panda_link0
-orientation: [1.0, 0.0, 0.0, 0.0]   # TCP x, y, z, w: fingers pointing straight down
+orientation: [0.7071068, 0.7071068, 0.0, 0.0]  # TCP x, y, z, w: fingers down, pads across y (bundle along y)
 speed: 0.05                # [m/s]
-n_points: 6               # N_p, start and end included
-start: [0.4510, -0.2133, 0.008]   # [m] grasp point on the bundle where it lies when the sub-path starts
-end: [0.500, -0.180, 0.019]     # [m] bundle pressed onto TPC, deep enough for the lips to close over it
+n_points: 6                # N_p, start and end included
+start: [0.5, 0.02, 0.018]   # [m] = epc1's end
+end: [0.5, -0.18, 0.018]     # [m] bundle pressed into clip2's channel
 default_bound: 0.015       # [m] half-side of the mutation box of reconstructed points
 reconstructed_mutable: true
 waypoints:
-  - {index: 1, position: [0.452, -0.198, 0.040], mutable: true, bound: 0.02}  # lift-off
-  - {index: 3, position: [0.500, -0.180, 0.055], mutable: false}  # above the clip
-  - {index: 4, position: [0.500, -0.180, 0.040], mutable: false}  # into the chamfer
+  - {index: 1, position: [0.5, -0.05, 0.04], mutable: true, bound: 0.015}  # out of clip1, low
+  - {index: 2, position: [0.5, -0.12, 0.07], mutable: true, bound: 0.02}  # transport, high
+  - {index: 3, position: [0.5, -0.18, 0.07], mutable: false}  # above the clip
+  - {index: 4, position: [0.5, -0.18, 0.04], mutable: false}  # into the chamfer
 picture_position: [0.25, 0.45, 0.35]   # [m] fingers out of the top camera's view
 initial_state: epc1_done

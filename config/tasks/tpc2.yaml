@@ -1,20 +1,25 @@
-# TPC second sub-path (thesis 6.3.2): the ten-pole bundle, already in clip1, into clip2 on
-# top of the SPC. Re-grasp 0.50 m from the connector where it lies after tpc1, lift towards
-# clip1, carry over clip2, press in. Frame panda_link0; positions [m].
+# TPC second sub-path (thesis 6.3.2): the ten-pole bundle from clip1 into clip2. It starts
+# exactly where tpc1 ends (fingers still closed, no re-grasp): the fingers slide along the
+# bundle out of clip1, which keeps holding it, carry it over clip2 and press it in.
+# tpc1 and tpc2 concatenate into the cable's one path. Hand-made, deliberately not optimal:
+# a slow, low exit from clip1 and a high transport (the bundle's free end hangs ahead of the
+# fingers and must clear clip2's guides). Two mutable points, the approach above clip2 fixed.
+# Frame panda_link0; positions [m].
 name: tpc2
 cable: tpc
 clip: clip2
 frame: panda_link0
-orientation: [1.0, 0.0, 0.0, 0.0]   # TCP x, y, z, w: fingers pointing straight down
+orientation: [0.7071068, 0.7071068, 0.0, 0.0]  # TCP x, y, z, w: fingers down, pads across y (bundle along y)
 speed: 0.05                # [m/s]
-n_points: 6               # N_p, start and end included
-start: [0.5306, -0.2189, 0.004]   # [m] grasp point on the bundle where it lies when the sub-path starts
-end: [0.500, -0.180, 0.014]     # [m] bundle pressed into the clip's channel
+n_points: 6                # N_p, start and end included
+start: [0.5, 0.02, 0.012]   # [m] = tpc1's end
+end: [0.5, -0.18, 0.012]     # [m] bundle pressed into clip2's channel
 default_bound: 0.015       # [m] half-side of the mutation box of reconstructed points
 reconstructed_mutable: true
 waypoints:
-  - {index: 1, position: [0.530, -0.205, 0.035], mutable: true, bound: 0.02}  # lift-off
-  - {index: 3, position: [0.500, -0.180, 0.050], mutable: false}  # above the clip
-  - {index: 4, position: [0.500, -0.180, 0.035], mutable: false}  # into the chamfer
+  - {index: 1, position: [0.5, -0.035, 0.025], mutable: true, bound: 0.015}  # out of clip1, low
+  - {index: 2, position: [0.5, -0.1, 0.07], mutable: true, bound: 0.02}  # transport, high
+  - {index: 3, position: [0.5, -0.18, 0.07], mutable: false}  # above the clip
+  - {index: 4, position: [0.5, -0.18, 0.035], mutable: false}  # into the chamfer
 picture_position: [0.25, 0.45, 0.35]   # [m] fingers out of the top camera's view
 initial_state: tpc1_done

@@ -1,13 +1,19 @@
-"""The MuJoCo harness world: config validation, model, cameras, a scripted insertion, states."""
+"""The MuJoCo harness world: config validation, model, cameras, a scripted insertion, states.
+
+The scripted insertions here hold the bundle with the weld grasp (fingers.grasp = "weld", the
+test option): they check the clips, lips, camera and states independently of the friction
+grasp, which test_sim_grasp and test_sim_tasks cover."""
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 
 import cv2
 import numpy as np
 import pytest
 import yaml
+from sim_probe import patient_robot
 
 from harness_learning import core, vision
 from harness_learning.sim import BoardConfigError, World, load_board_config
@@ -16,6 +22,12 @@ from harness_learning.sim.config import board_config_from_dict, default_board_ya
 # Fingers pointing down, the bundle between the plates running along panda_link0 y.
 R_DOWN = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 PICTURE = (0.35, 0.35, 0.35)  # [m] TCP out of the top camera's view
+
+
+def weld_board():
+    """The packaged board with the weld grasp (the bundle cannot slide in the fingers)."""
+    board = load_board_config(default_board_yaml())
+    return dataclasses.replace(board, fingers=dataclasses.replace(board.fingers, grasp="weld"))
 
 
 def raw_board() -> dict:
@@ -75,8 +87,10 @@ def lying_point(w: World, cable: str, xy) -> tuple[np.ndarray, float]:
     return fine[i], yaw
 
 
-# The six sub-paths of thesis ch. 6 in their order: cable, clip, where to grasp the bundle
-# (xy [m], nearest axis point), lift-off, above the clip, into the chamfer, pressed in (TCP [m]).
+# The SPC and TPC sub-paths of thesis ch. 6 in their order: cable, clip, where to grasp the
+# bundle (xy [m], nearest axis point), lift-off, above the clip, into the chamfer, pressed in
+# (TCP [m]). The EPC on top of the stack is left to the friction grasp's chain (test_sim_tasks):
+# welded rigidly it keeps a lip it was pressed onto from swinging closed.
 INSERTIONS = {
     "spc1": ("spc", "clip1", (0.465, -0.020), [(0.470, -0.010, 0.035), (0.500, 0.020, 0.045),
                                                (0.500, 0.020, 0.030), (0.500, 0.020, 0.010)]),
@@ -86,10 +100,6 @@ INSERTIONS = {
                                                (0.500, 0.020, 0.035), (0.500, 0.020, 0.014)]),
     "tpc2": ("tpc", "clip2", (0.531, -0.219), [(0.530, -0.205, 0.035), (0.500, -0.180, 0.050),
                                                (0.500, -0.180, 0.035), (0.500, -0.180, 0.014)]),
-    "epc1": ("epc", "clip1", (0.430, -0.030), [(0.440, -0.020, 0.040), (0.500, 0.020, 0.055),
-                                               (0.500, 0.020, 0.040), (0.500, 0.020, 0.020)]),
-    "epc2": ("epc", "clip2", (0.445, -0.211), [(0.452, -0.198, 0.040), (0.500, -0.180, 0.055),
-                                               (0.500, -0.180, 0.040), (0.500, -0.180, 0.020)]),
 }
 
 
@@ -118,9 +128,9 @@ def insert(drv: Driver, name: str) -> dict:
 
 @pytest.fixture(scope="module")
 def routed():
-    """One world through all six insertions in order, each starting from the state the
+    """One world through the four insertions in order, each starting from the state the
     previous one left; yields (world, driver, facts per insertion + the static top image)."""
-    w = World(load_board_config(default_board_yaml()), seed=1, noise=False)
+    w = World(weld_board(), seed=1, noise=False, robot=patient_robot())
     drv = Driver(w)
     facts = {"initial_points": w.cable_points("spc")}
     drv.go(PICTURE, speed=0.3)
@@ -171,7 +181,7 @@ def test_missing_key_is_named() -> None:
 
 # ---- model, cameras ---------------------------------------------------------------------------
 def test_fresh_world_has_cables_lying_beside_the_clips() -> None:
-    w = World(load_board_config(default_board_yaml()), noise=False)
+    w = World(load_board_config(default_board_yaml()), noise=False, robot=patient_robot())
     assert w.dt == pytest.approx(0.001)
     for name, cable in w.board.cables.items():
         pts = w.cable_points(name)
@@ -182,7 +192,8 @@ def test_fresh_world_has_cables_lying_beside_the_clips() -> None:
             assert not w.cable_in_clip(name, clip)
     with pytest.raises(KeyError, match="xpc"):
         w.cable_points("xpc")
-    assert w.grasp() is False  # the ready pose is far above every bundle
+    grasp = w.grasp()  # the ready pose is far above every bundle
+    assert not grasp and "no bundle between the fingers" in grasp.message
     w.close()
 
 
@@ -244,7 +255,7 @@ def test_top_camera_mask_splits_the_inserted_bundle_in_the_clip_region(routed) -
     mask = vision.binarize(facts["static"], facts["spc1_top"])
     assert vision.insertion_detected(mask, w.clip_region_px("clip1")).inserted
     assert not vision.insertion_detected(mask, w.clip_region_px("clip2")).inserted
-    # After all six, the clips hide a stretch of the three bundles in both clips.
+    # After all four, the clips hide a stretch of the stacked bundles in both clips.
     mask = vision.binarize(facts["static"], facts["final_top"])
     for clip in ("clip1", "clip2"):
         assert vision.insertion_detected(mask, w.clip_region_px(clip)).inserted
@@ -263,7 +274,7 @@ def test_reset_restores_cable_positions_within_a_millimetre(routed) -> None:
 
 
 def test_pulling_past_the_cable_length_gives_a_large_force() -> None:
-    w = World(load_board_config(default_board_yaml()), noise=False)
+    w = World(weld_board(), noise=False, robot=patient_robot())
     drv = Driver(w)
     r = w.board.cables["spc"].diameter / 2
     drv.grasp_at((0.465, -0.035, r + 0.0005))
@@ -276,7 +287,7 @@ def test_pulling_past_the_cable_length_gives_a_large_force() -> None:
 
 # ---- sensor noise and determinism --------------------------------------------------------
 def _short_run(seed: int, noise: bool) -> np.ndarray:
-    w = World(load_board_config(default_board_yaml()), seed=seed, noise=noise)
+    w = World(weld_board(), seed=seed, noise=noise, robot=patient_robot())
     drv = Driver(w)
     r = w.board.cables["tpc"].diameter / 2
     drv.grasp_at((0.535, -0.035, r + 0.0005))
@@ -295,7 +306,7 @@ def test_zero_noise_repeats_exactly_and_noise_seeds_differ_slightly() -> None:
 
 
 def test_board_pose_moves_the_board_and_its_cables() -> None:
-    w = World(load_board_config(default_board_yaml()), noise=False)
+    w = World(load_board_config(default_board_yaml()), noise=False, robot=patient_robot())
     before = w.cable_points("epc")
     region = w.clip_region_px("clip1")
     w.set_board_pose(0.01, -0.02, 0.0)

@@ -44,12 +44,41 @@ class ContactConfig:
     weld_solref: tuple[float, float]  # [s, 1] of the grasp constraint
 
 
+GRASP_MODES = ("friction", "weld")
+
+
 @dataclass(frozen=True)
 class FingersConfig:
-    gap: float                  # [m] between the two finger plates
+    """The fingers below the wrist sensor and how they hold a bundle (thesis ch. 2.4).
+
+    grasp "friction": two compliant pads on spring-loaded slide joints squeeze the bundle with
+    `pad_preload` and hold it by contact friction (`pad_friction`); rigid strikers above and
+    below it keep it between the pads; the bundle slides through when pulled along its axis.
+    grasp "weld": the fingers weld to one cable segment (tests; no sliding).
+    The pads' frame is the sensor frame: x along the held bundle, y across the pads, z along
+    the fingers; the bundle axis is held at d_sc.
+    """
+
+    gap: float                  # [m] between the two finger plates (= open pads' faces)
     plate: tuple[float, float]  # [m] plate thickness, width
     mass: float                 # [kg] fingers below the sensor
-    grasp_radius: float         # [m] farthest cable axis from the grip point that grasp() takes
+    grasp_radius: float         # [m] weld grasp: farthest cable axis from the grip point
+    grasp: str                  # "friction" or "weld"
+    hand_mass: float            # [kg] flange + sensor body driven by the arm (gravity-compensated)
+    hand_solref: tuple[float, float]  # [s, 1] stiffness of the arm's drive of the hand
+    pad_size: tuple[float, float, float]  # [m] along the bundle, thickness, height
+    pad_mass: float             # [kg] each pad
+    pad_preload: float          # [N] squeeze of each pad on the bundle at contact
+    pad_stiffness: float        # [N/m] pad spring (soft: long preload travel)
+    pad_damping: float          # [N·s/m] pad slide joint damping
+    pad_friction: float         # [1] sliding friction pad–bundle
+    pad_solref: tuple[float, float]  # [s, 1] pad–bundle contact (>= 6 timesteps)
+    pad_travel: float           # [m] a closed pad yields this far outwards, then the finger holds
+    striker_clearance: float    # [m] play between the largest bundle and each striker
+    striker_length: float       # [m] lower striker lips' reach inwards from the pad faces
+    striker_friction: float     # [1] sliding friction striker–bundle
+    striker_solref: tuple[float, float]  # [s, 1] striker–bundle contact (rigid part: stiff)
+    striker_width: float        # [m] strikers' extent along the bundle (short: it may tilt)
 
 
 @dataclass(frozen=True)
@@ -106,11 +135,7 @@ def board_config_from_dict(raw: dict) -> BoardConfig:
         if ref[0] < 2 * contact.timestep:
             raise BoardConfigError(f"contact.{key} = {list(ref)}: time constant must be >= "
                                    f"2 * timestep = {2 * contact.timestep}")
-    f = _get(raw, "fingers", "board.yaml")
-    fingers = FingersConfig(gap=_pos(f, "gap", "fingers"),
-                            plate=_vec(f, "plate", "fingers", 2),  # type: ignore[arg-type]
-                            mass=_pos(f, "mass", "fingers"),
-                            grasp_radius=_pos(f, "grasp_radius", "fingers"))
+    fingers = _fingers(_get(raw, "fingers", "board.yaml"), contact, board)
     s = _get(raw, "sensor", "board.yaml")
     sensor = SensorConfig(force_noise=_num(s, "force_noise", "sensor", lo=0.0),
                           torque_noise=_num(s, "torque_noise", "sensor", lo=0.0),
@@ -127,44 +152,45 @@ def board_config_from_dict(raw: dict) -> BoardConfig:
                        sensor=sensor, **cams)
 
 
+def _fingers(f: dict, contact: ContactConfig, board: Board) -> FingersConfig:
+    w = "fingers"
+    grasp = _get(f, "grasp", w)
+    if grasp not in GRASP_MODES:
+        raise BoardConfigError(f"fingers.grasp = {grasp!r}: expected one of {list(GRASP_MODES)}")
+    fingers = FingersConfig(
+        gap=_pos(f, "gap", w), plate=_vec(f, "plate", w, 2),  # type: ignore[arg-type]
+        mass=_pos(f, "mass", w), grasp_radius=_pos(f, "grasp_radius", w), grasp=grasp,
+        hand_mass=_pos(f, "hand_mass", w),
+        hand_solref=_vec(f, "hand_solref", w, 2),  # type: ignore[arg-type]
+        pad_size=_vec(f, "pad_size", w, 3),  # type: ignore[arg-type]
+        pad_mass=_pos(f, "pad_mass", w), pad_preload=_pos(f, "pad_preload", w),
+        pad_stiffness=_pos(f, "pad_stiffness", w), pad_damping=_num(f, "pad_damping", w, lo=0.0),
+        pad_friction=_pos(f, "pad_friction", w),
+        pad_solref=_vec(f, "pad_solref", w, 2),  # type: ignore[arg-type]
+        pad_travel=_pos(f, "pad_travel", w),
+        striker_clearance=_num(f, "striker_clearance", w, lo=0.0),
+        striker_length=_pos(f, "striker_length", w),
+        striker_friction=_pos(f, "striker_friction", w),
+        striker_solref=_vec(f, "striker_solref", w, 2),  # type: ignore[arg-type]
+        striker_width=_pos(f, "striker_width", w),
+    )
+    if min(fingers.pad_size) <= 0:
+        raise BoardConfigError(f"fingers.pad_size = {list(fingers.pad_size)}: must be > 0")
+    for key in ("hand_solref", "pad_solref", "striker_solref"):
+        ref = getattr(fingers, key)
+        if ref[0] < 2 * contact.timestep:
+            raise BoardConfigError(f"fingers.{key} = {list(ref)}: time constant must be >= "
+                                   f"2 * timestep = {2 * contact.timestep}")
+    widest = max(c.diameter for c in board.cables.values())
+    if fingers.gap - 2 * fingers.striker_length <= widest:
+        raise BoardConfigError(f"fingers.striker_length = {fingers.striker_length}: the open "
+                               f"strikers leave {fingers.gap - 2 * fingers.striker_length:.4g} m, "
+                               f"less than the widest bundle ({widest} m)")
+    return fingers
+
+
 def load_board_config(path: str | Path) -> BoardConfig:
     """Load and validate config/board.yaml; raises BoardConfigError naming key and value."""
     with open(path) as fh:
         raw = yaml.safe_load(fh)
     return board_config_from_dict(raw)
-
-
-@dataclass(frozen=True)
-class ToolConfig:
-    """The tool below the Panda flange (config/robot.yaml `tool`), all along the sensor z."""
-
-    ft_sensor_thickness: float  # [m] flange face to the sensor origin
-    finger_length: float        # [m] sensor origin to the fingertips
-    tcp_depth: float            # [m] sensor origin to the TCP
-    d_sc: float                 # [m] sensor origin to the finger–cable contact (grasp point)
-    flange_to_sensor_yaw: float  # [rad] sensor frame rotation about the flange z
-    ready_pose: tuple[float, ...]  # [rad] initial joint positions
-
-
-def default_robot_yaml() -> Path:
-    """Path of the package's config/robot.yaml."""
-    return Path(__file__).resolve().parents[3] / "config" / "robot.yaml"
-
-
-def load_tool_config(robot_yaml: str | Path | None = None) -> ToolConfig:
-    """Read the tool geometry and the ready pose from robot.yaml (default: the package's)."""
-    path = Path(robot_yaml) if robot_yaml is not None else default_robot_yaml()
-    with open(path) as fh:
-        raw = yaml.safe_load(fh)
-    t = _get(raw, "tool", str(path))
-    w = "tool"
-    tool = ToolConfig(
-        ft_sensor_thickness=_num(t, "ft_sensor_thickness", w, lo=0.0),
-        finger_length=_pos(t, "finger_length", w), tcp_depth=_pos(t, "tcp_depth", w),
-        d_sc=_pos(t, "d_sc", w), flange_to_sensor_yaw=_num(t, "flange_to_sensor_yaw", w),
-        ready_pose=_vec(_get(raw, "robot", str(path)), "ready_pose", "robot", 7),
-    )
-    if tool.d_sc > tool.finger_length:
-        raise BoardConfigError(f"tool.d_sc = {tool.d_sc}: beyond the fingertips "
-                               f"(tool.finger_length = {tool.finger_length})")
-    return tool

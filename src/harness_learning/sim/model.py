@@ -25,12 +25,16 @@ import math
 import mujoco
 import numpy as np
 
-from .config import BoardConfig, CableConfig, ClipConfig, ContactConfig, ToolConfig
+from harness_learning.robot_config import ToolConfig
+
+from .config import BoardConfig, CableConfig, ClipConfig, ContactConfig
 from .textures import board_texture, png_bytes
 
 BOARD_THICKNESS = 0.004  # [m] board plate, its top at z = 0
 FOOT_GROUP = 8  # contype bit of the board and the table; only the cable feet have it as affinity
 PLASTIC_DENSITY = 1200.0  # [kg/m³] printed clip lips
+CABLE_BIT0 = 4  # cable i's capsules carry contype bit CABLE_BIT0 + i (pads' conaffinity)
+PAD_SIDES = (("l", 1.0), ("r", -1.0))  # pad name suffix, side along the sensor y
 
 
 def _f(*xs: float) -> str:
@@ -53,7 +57,12 @@ def clip_top(clip: ClipConfig) -> float:
     return clip.floor + clip.channel_height
 
 
-def _cable_xml(c: CableConfig, ct: ContactConfig) -> str:
+def cable_contact_bit(index: int) -> int:
+    """contype bit of the index-th cable's capsules: the pads touch only the grasped bundle."""
+    return 1 << (CABLE_BIT0 + index)
+
+
+def _cable_xml(c: CableConfig, ct: ContactConfig, bit: int) -> str:
     r = 0.5 * c.diameter
     second_moment = math.pi * c.diameter**4 / 64.0  # [m⁴] of a solid round section
     young = c.bend_stiffness / second_moment  # [Pa]
@@ -76,7 +85,7 @@ def _cable_xml(c: CableConfig, ct: ContactConfig) -> str:
           </plugin>
           <joint kind="main" damping="{c.damping:.6g}" armature="{c.armature:.6g}"/>
           <geom type="capsule" size="{r:.6g}" density="{density:.6g}" condim="3"
-                rgba="{_f(*c.rgb, 1)}" contype="2" conaffinity="7" solref="{_f(*ct.solref)}"
+                rgba="{_f(*c.rgb, 1)}" contype="{2 | bit}" conaffinity="7" solref="{_f(*ct.solref)}"
                 solimp="{_f(*ct.solimp)}" margin="{ct.margin:.6g}" friction="{_f(*ct.friction)}"/>
         </composite>
       </body>"""
@@ -125,6 +134,52 @@ def _clip_xml(c: ClipConfig, stop_ref: tuple[float, float]) -> str:
       </body>"""
 
 
+def largest_radius(board: BoardConfig) -> float:
+    """[m] radius of the widest bundle: the strikers are placed for it."""
+    return 0.5 * max(c.diameter for c in board.cables.values())
+
+
+def pad_spring_ref(board: BoardConfig, radius: float) -> float:
+    """[m] spring reference of a pad's slide joint (0 = open, positive inwards) at which the
+    pad presses a bundle of `radius` [m] centred between the pads with fingers.pad_preload."""
+    f = board.fingers
+    return 0.5 * f.gap - radius + f.pad_preload / f.pad_stiffness
+
+
+def _pads_xml(board: BoardConfig, ct: ContactConfig, d_sc: float) -> str:
+    """Two sprung pads (each with a lower striker lip) and the upper striker, sensor frame."""
+    f = board.fingers
+    length, t, height = f.pad_size
+    reach = largest_radius(board) + f.striker_clearance
+    lip = 0.0015  # [m] striker thickness
+    ref = pad_spring_ref(board, largest_radius(board))
+    pad_contact = (f'priority="1" condim="3" friction="{_f(f.pad_friction, 0.005, 1e-4)}" '
+                   f'solref="{_f(*f.pad_solref)}" solimp="{_f(*ct.solimp)}" '
+                   f'margin="{ct.margin:.6g}" contype="0" conaffinity="0"')
+    striker_contact = (f'priority="1" condim="3" friction="{_f(f.striker_friction, 0.005, 1e-4)}" '
+                       f'solref="{_f(*f.striker_solref)}" solimp="{_f(*ct.solimp)}" '
+                       f'margin="{ct.margin:.6g}" contype="0" conaffinity="0"')
+    parts = [f'<geom name="striker_top" type="box" pos="{_f(0, 0, d_sc - reach - lip / 2)}" '
+             f'size="{_f(f.striker_width / 2, f.gap / 2, lip / 2)}" rgba="0.15 0.15 0.15 1" '
+             f'{striker_contact}/>']
+    for side, sign in PAD_SIDES:
+        parts.append(f"""
+        <body name="pad_{side}" pos="{_f(0, sign * (f.gap / 2 + t / 2), d_sc)}">
+          <joint name="pad_{side}" type="slide" axis="{_f(0, -sign, 0)}"
+                 range="{_f(0, f.gap / 2 - 0.0005)}" stiffness="{f.pad_stiffness:.6g}"
+                 springref="{ref:.6g}" damping="{f.pad_damping:.6g}" armature="1e-4"
+                 solreflimit="{_f(2 * ct.timestep, 1)}" solimplimit="0.95 0.99 0.001"/>
+          <inertial pos="0 0 0" mass="{f.pad_mass:.6g}" diaginertia="1e-7 1e-7 1e-7"/>
+          <geom name="pad_{side}" type="box" size="{_f(length / 2, t / 2, height / 2)}"
+                rgba="0.9 0.55 0.15 1" {pad_contact}/>
+          <geom name="striker_{side}" type="box"
+                pos="{_f(0, -sign * (t / 2 + f.striker_length / 2), reach + lip / 2)}"
+                size="{_f(f.striker_width / 2, f.striker_length / 2 + t / 2, lip / 2)}"
+                rgba="0.15 0.15 0.15 1" {striker_contact}/>
+        </body>""")
+    return "".join(parts)
+
+
 def _fingers_xml(board: BoardConfig, tool: ToolConfig) -> str:
     f = board.fingers
     th, w = f.plate
@@ -136,11 +191,17 @@ def _fingers_xml(board: BoardConfig, tool: ToolConfig) -> str:
         f'<geom type="box" pos="{_f(0, sign * (f.gap / 2 + th / 2), base + plate_len / 2)}" '
         f'size="{_f(w / 2, th / 2, plate_len / 2)}" rgba="0.25 0.4 0.8 1"/>'
         for sign in (1.0, -1.0))
+    pads = _pads_xml(board, board.contact, tool.d_sc) if f.grasp == "friction" else ""
+    # The arm is kinematic: the mocap "flange_target" follows its FK; the real body "flange"
+    # (the hand) is pulled along by a stiff weld, so that the fingers move with a velocity and
+    # their contacts carry friction (a mocap body's contacts do not drag).
     return f"""
-    <body name="flange" mocap="true" pos="0.4 0 0.4" quat="0 1 0 0">
+    <body name="flange_target" mocap="true" pos="0.4 0 0.4" quat="0 1 0 0"/>
+    <body name="flange" pos="0.4 0 0.4" quat="0 1 0 0" gravcomp="1">
+      <freejoint name="hand"/>
       <geom type="cylinder" pos="0 0 {tool.ft_sensor_thickness / 2:.6g}"
             size="{_f(0.04, tool.ft_sensor_thickness / 2)}" rgba="0.5 0.5 0.55 1"
-            contype="0" conaffinity="0" mass="0.01"/>
+            contype="0" conaffinity="0" mass="{f.hand_mass:.6g}"/>
       <body name="fingers" pos="0 0 {tool.ft_sensor_thickness:.6g}" euler="0 0 {cyaw:.6g}"
             childclass="fingers">
         <site name="ft_sensor" size="0.005"/>
@@ -150,9 +211,17 @@ def _fingers_xml(board: BoardConfig, tool: ToolConfig) -> str:
         <geom type="box" pos="0 0 {base / 2:.6g}"
               size="{_f(w / 2 + 0.004, f.gap / 2 + th, base / 2)}" rgba="0.3 0.3 0.33 1"/>
         {plates}
+        {pads}
         <camera name="wrist" pos="{_f(*wc.position)}" xyaxes="1 0 0 0 -1 0" fovy="{wc.fovy:.6g}"/>
       </body>
     </body>"""
+
+
+def _pad_actuators_xml(board: BoardConfig) -> str:
+    if board.fingers.grasp != "friction":
+        return ""
+    motors = "".join(f'<motor name="pad_{side}" joint="pad_{side}"/>' for side, _ in PAD_SIDES)
+    return f"<actuator>{motors}</actuator>"
 
 
 def build_mjcf(board: BoardConfig, tool: ToolConfig) -> tuple[str, dict[str, bytes]]:
@@ -164,7 +233,8 @@ def build_mjcf(board: BoardConfig, tool: ToolConfig) -> tuple[str, dict[str, byt
     tc = board.top_camera
     # The cable composite does not take the <default> geom class: its contact parameters are
     # written on the composite's geom.
-    cables = "".join(_cable_xml(c, ct) for c in board.cables.values())
+    cables = "".join(_cable_xml(c, ct, cable_contact_bit(i))
+                     for i, c in enumerate(board.cables.values()))
     # The closed lips rest on a hard stop (as stiff as the contacts): a bundle pushing up from
     # inside must not lever them open.
     clips = "".join(_clip_xml(c, ct.solref) for c in board.clips.values())
@@ -211,9 +281,12 @@ def build_mjcf(board: BoardConfig, tool: ToolConfig) -> tuple[str, dict[str, byt
     {_fingers_xml(board, tool)}
   </worldbody>
   <equality>
+    <weld name="hand" body1="flange" body2="flange_target" relpose="0 0 0 1 0 0 0"
+          solref="{_f(*board.fingers.hand_solref)}" solimp="0.95 0.99 0.001"/>
     <weld name="grasp" body1="fingers" body2="{first}B_first" active="false"
           solref="{_f(*ct.weld_solref)}" solimp="0.95 0.99 0.001"/>
   </equality>
+  {_pad_actuators_xml(board)}
   <sensor>
     <force name="ft_force" site="ft_sensor"/>
     <torque name="ft_torque" site="ft_sensor"/>
@@ -251,9 +324,3 @@ def build_model(board: BoardConfig, tool: ToolConfig) -> tuple[mujoco.MjModel, s
                 solimp=[*ct.solimp, 0.5, 2.0],
                 margin=ct.margin, rgba=[*c.rgb, 0.0], group=3)
     return spec.compile(), xml
-
-
-def rotation_z(yaw: float) -> np.ndarray:
-    """3×3 rotation about z by yaw [rad]."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

@@ -2,8 +2,10 @@
 
 Frames: every pose and point is in panda_link0 (z = 0 is the table top) unless stated; the
 wrench is in the F/T sensor frame (z along the fingers). Units: m, rad, s, N, N·m.
-The arm is kinematic: the fingers (a mocap flange body and its child "fingers") follow
-FK of the commanded joints exactly; only the cables and clip lips are simulated.
+The arm is kinematic: a mocap body follows FK of the commanded joints exactly and pulls the
+hand (flange, sensor and the child "fingers") along through a stiff weld, so that the fingers
+are a moving body whose contacts carry friction. Grasp "friction" (default): two sprung pads
+squeeze the bundle and the bundle slides through them (thesis ch. 2.4); grasp "weld": glued.
 """
 
 from __future__ import annotations
@@ -15,30 +17,33 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from .config import BoardConfig, load_board_config, load_tool_config
-from .model import build_model, cable_body_names, clip_lip_length, clip_top, rotation_z
+from harness_learning.robot_config import RobotConfig, default_robot_config, load_robot_config
+from harness_learning.rotations import matrix_to_quaternion, rotation_z, to_wxyz
+
+from .config import BoardConfig, load_board_config
+from .fingers import Fingers, GraspResult
+from .model import build_model, cable_body_names, clip_lip_length, clip_top
 from .state import WorldState, capture_state, restore_state
 
 NOISE_BLOCK = 1000  # sensor noise samples drawn per generator call
 
 
 def _mat_to_quat(R: np.ndarray) -> np.ndarray:
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).reshape(9))
-    return q
+    """MuJoCo's (w, x, y, z) quaternion of a 3×3 rotation matrix."""
+    return to_wxyz(matrix_to_quaternion(R))
 
 
 class World:
     """The MuJoCo harness board behind the robot's interface (see contract.md)."""
 
-    def __init__(self, board: BoardConfig, robot_yaml: str | None = None, seed: int = 0,
+    def __init__(self, board: BoardConfig, robot: RobotConfig | None = None, seed: int = 0,
                  noise: bool = True, kinematics: Any = None) -> None:
         self.board = board
-        self.tool = load_tool_config(robot_yaml)
-        if kinematics is None:
-            from harness_learning import core
-            from harness_learning.robot_description import urdf_xml
-            kinematics = core.PandaKinematics(urdf_xml(robot_yaml))
+        self.robot = robot or default_robot_config()  # config/robot.yaml, read once
+        self.tool = self.robot.tool
+        if kinematics is None:  # configured by robot.yaml's kinematics (IK budget, steps)
+            from harness_learning.robot_description import panda_kinematics
+            kinematics = panda_kinematics(self.robot)
         self.kinematics = kinematics
         self.model, self.xml = build_model(board, self.tool)
         self.data = mujoco.MjData(self.model)
@@ -50,7 +55,10 @@ class World:
         self._noise = np.zeros((0, 6))
         self._noise_next = 0
         m = self.model
-        self._mocap = m.body("flange").mocapid[0]
+        self._mocap = m.body("flange_target").mocapid[0]
+        hand = m.joint("hand")
+        self._hand_qpos = int(hand.qposadr[0])
+        self._hand_dof = int(hand.dofadr[0])
         self._grasp_eq = m.equality("grasp").id
         self._fingers = m.body("fingers").id
         self._grip_site = m.site("grip").id
@@ -65,8 +73,10 @@ class World:
         self._renderers: dict[str, mujoco.Renderer] = {}
         self._board_pose = (0.0, 0.0, 0.0)
         self.grasped: str | None = None
-        self._q = np.asarray(self.tool.ready_pose, dtype=float)
-        self._set_flange(self._flange_pose(self._q))
+        self._q = np.asarray(self.robot.arm.ready_pose, dtype=float)
+        self._place_hand(self._flange_pose(self._q))
+        self.fingers = Fingers(self)
+        self.fingers.release()
         mujoco.mj_forward(m, self.data)
         self._tare = self._static_weight_reading()
         self._settle(0.3)
@@ -76,7 +86,8 @@ class World:
     @classmethod
     def from_files(cls, board_yaml: str | Path, robot_yaml: str | None = None,
                    seed: int = 0, noise: bool = True) -> World:
-        return cls(load_board_config(board_yaml), robot_yaml=robot_yaml, seed=seed, noise=noise)
+        robot = None if robot_yaml is None else load_robot_config(robot_yaml)
+        return cls(load_board_config(board_yaml), robot=robot, seed=seed, noise=noise)
 
     # ---- time and motion --------------------------------------------------------------
     @property
@@ -97,9 +108,15 @@ class World:
     def _flange_pose(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(self.kinematics.forward_link(q, "panda_link8"), dtype=float)
 
-    def _set_flange(self, T: np.ndarray) -> None:
-        self.data.mocap_pos[self._mocap] = T[:3, 3]
-        self.data.mocap_quat[self._mocap] = _mat_to_quat(T[:3, :3])
+    def _place_hand(self, T: np.ndarray) -> None:
+        """Put the mocap target and the hand at the flange pose T (4×4), at rest."""
+        d = self.data
+        quat = _mat_to_quat(T[:3, :3])
+        d.mocap_pos[self._mocap] = T[:3, 3]
+        d.mocap_quat[self._mocap] = quat
+        d.qpos[self._hand_qpos:self._hand_qpos + 3] = T[:3, 3]
+        d.qpos[self._hand_qpos + 3:self._hand_qpos + 7] = quat
+        d.qvel[self._hand_dof:self._hand_dof + 6] = 0.0
 
     def step(self, q_command: np.ndarray, n: int = 1) -> None:
         """Set the arm's joints to q_command (7,) [rad] and advance the physics n steps; the
@@ -135,13 +152,16 @@ class World:
         """The reading of the unloaded sensor with the fingers pointing straight down: the
         offset a real sensor is tared with. Subtracted from every wrench()."""
         m, d = self.model, self.data
-        saved = (d.mocap_pos[self._mocap].copy(), d.mocap_quat[self._mocap].copy())
-        d.mocap_quat[self._mocap] = [0.0, 1.0, 0.0, 0.0]  # flange z down
+        saved = (d.qpos.copy(), d.qvel.copy(), d.mocap_pos.copy(), d.mocap_quat.copy())
+        T = np.eye(4)
+        T[:3, :3] = np.diag([1.0, -1.0, -1.0])  # flange z down
+        T[:3, 3] = d.mocap_pos[self._mocap]
+        self._place_hand(T)
         active = d.eq_active[self._grasp_eq]
         d.eq_active[self._grasp_eq] = 0
         mujoco.mj_forward(m, d)
         w = self._raw_wrench()
-        d.mocap_pos[self._mocap], d.mocap_quat[self._mocap] = saved
+        d.qpos[:], d.qvel[:], d.mocap_pos[:], d.mocap_quat[:] = saved
         d.eq_active[self._grasp_eq] = active
         mujoco.mj_forward(m, d)
         return w
@@ -171,47 +191,23 @@ class World:
         """(3,) [m] the finger–cable contact point, d_sc along the fingers."""
         return self.data.site_xpos[self._grip_site].copy()
 
-    def _nearest_segment(self, p: np.ndarray) -> tuple[str, int, float]:
-        best = ("", -1, math.inf)
-        for name, bodies in self._cables.items():
-            a = self.data.xpos[bodies]
-            axis = self.data.xmat[bodies].reshape(-1, 3, 3)[:, :, 0]
-            t = np.clip(np.einsum("ij,ij->i", p - a, axis), 0.0, self._seg_len[name])
-            dist = np.linalg.norm(a + t[:, None] * axis - p, axis=1)
-            i = int(np.argmin(dist))
-            if dist[i] < best[2]:
-                best = (name, i, float(dist[i]))
-        return best
-
-    def grasp(self) -> bool:
-        """Close the fingers on the bundle nearest to the grip point: a weld between the
-        fingers and that cable segment at their current relative pose. False (nothing
-        grasped) if no bundle axis is within fingers.grasp_radius."""
-        m, d = self.model, self.data
-        p = self.grip_point()
-        name, seg, dist = self._nearest_segment(p)
-        if dist > self.board.fingers.grasp_radius:
-            return False
-        body = self._cables[name][seg]
-        R1 = d.xmat[self._fingers].reshape(3, 3)
-        R2 = d.xmat[body].reshape(3, 3)
-        anchor = R2.T @ (p - d.xpos[body])  # grip point in the segment frame
-        relpos = R1.T @ (p - d.xpos[self._fingers])  # grip point in the fingers frame
-        relquat = _mat_to_quat(R1.T @ R2)
-        e = self._grasp_eq
-        m.eq_obj2id[e] = body
-        m.eq_data[e, 0:3] = anchor
-        m.eq_data[e, 3:6] = relpos
-        m.eq_data[e, 6:10] = relquat
-        m.eq_data[e, 10] = 1.0
-        d.eq_active[e] = 1
-        self.grasped = name
-        return True
+    def grasp(self) -> GraspResult:
+        """Close the fingers (sim.fingers): the friction grasp closes the pads on the bundle
+        lying between them; the weld grasp welds the nearest segment. A falsy result with the
+        reason (e.g. "no bundle between the fingers") when there is nothing to hold."""
+        result = self.fingers.grasp()
+        if result.success:
+            self.grasped = result.cable
+        return result
 
     def release(self) -> None:
-        """Open the fingers: the grasp weld is switched off."""
-        self.data.eq_active[self._grasp_eq] = 0
+        """Open the fingers: the pads open (friction grasp) or the grasp weld is switched off."""
+        self.fingers.release()
         self.grasped = None
+
+    def pad_forces(self) -> np.ndarray:
+        """(2,) [N] normal force of each pad on the bundle (zeros for the weld grasp)."""
+        return self.fingers.pad_forces()
 
     # ---- cables and clips ---------------------------------------------------------------
     def _cable_bodies(self, name: str) -> np.ndarray:
@@ -299,6 +295,8 @@ class World:
         if name not in self._states:
             raise KeyError(f"world state {name!r} was never saved (known: {sorted(self._states)})")
         restore_state(self, self._states[name])
+        self.fingers.configure(self.grasped)
+        mujoco.mj_forward(self.model, self.data)
 
     def reset(self, name: str | None = None) -> None:
         """Restore the initial state, or the named one."""

@@ -1,0 +1,96 @@
+#!/usr/bin/env python3
+"""Is the simulated board a problem worth learning? Scores of random paths in the mutation boxes.
+
+For each task, `--paths` paths with every mutable waypoint of its initial path moved to a
+uniformly random point of its box (seeded) are executed from the task's start state in the
+MuJoCo world (harness_learning.sim.Runner, no ROS). A path fails when the force limit stops it
+or its bundle is not in the task's clip afterwards (a second sub-path: or no longer in clip1).
+Prints per task the |score| range among the successful paths, their spread max/min and the
+failures; issue 12 asks for a spread >= 2 and at least one failure over 20 paths.
+
+    python bench/sim_spread.py [--tasks spc1,spc2] [--paths 20] [--seed 0] [--json out.json]
+                               [--robot robot.yaml]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from typing import Any
+
+import numpy as np
+
+from harness_learning import core
+from harness_learning.robot_config import load_robot_config
+from harness_learning.sim import World, load_board_config
+from harness_learning.sim.runner import PACKAGE_ROOT, TASK_ORDER, Runner
+
+SCORE = "peak_mean_variance"
+
+
+def random_path(task: Any, rng: np.random.Generator) -> Any:
+    """The task's initial path with each mutable point at a random point of its box."""
+    path = task.initial_path
+    for i in path.mutable_indices:
+        wp = path.waypoints[i]
+        path = path.moved(i, tuple(rng.uniform(wp.lower, wp.upper).tolist()))
+    return path
+
+
+def trial(runner: Runner, name: str, positions: np.ndarray) -> dict[str, Any]:
+    """One execution of positions (M, 3) [m] from task name's start: success, why, score."""
+    task = runner.task(name)
+    result = runner.run_task(name, positions=positions)
+    world = runner.world
+    if not result.success:
+        return {"success": False, "why": result.message}
+    if not world.cable_in_clip(task.cable, task.clip):
+        return {"success": False, "why": f"not inserted in {task.clip}"}
+    if task.clip != "clip1" and not world.cable_in_clip(task.cable, "clip1"):
+        return {"success": False, "why": "pulled out of clip1"}
+    f = result.forces
+    return {"success": True, "score": float(core.score(f, SCORE)), "peak": float(f.max()),
+            "mean": float(f.mean())}
+
+
+def spread(runner: Runner, name: str, n_paths: int, seed: int) -> dict[str, Any]:
+    """n_paths random box paths of task name: their trials and the |score| spread."""
+    rng = np.random.default_rng(seed)
+    task = runner.task(name)
+    trials = [trial(runner, name, random_path(task, rng).positions) for _ in range(n_paths)]
+    scores = [abs(t["score"]) for t in trials if t["success"]]
+    ratio = max(scores) / min(scores) if len(scores) >= 2 and min(scores) > 0 else float("nan")
+    return {"trials": trials, "successful": len(scores), "failed": n_paths - len(scores),
+            "abs_score_min": min(scores, default=float("nan")),
+            "abs_score_max": max(scores, default=float("nan")), "spread": ratio}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", default=",".join(TASK_ORDER))
+    parser.add_argument("--paths", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", default="")
+    parser.add_argument("--robot", default="", help="robot.yaml (default: the package's)")
+    args = parser.parse_args()
+    robot = load_robot_config(args.robot) if args.robot else None
+    runner = Runner(World(load_board_config(PACKAGE_ROOT / "config" / "board.yaml"),
+                          robot=robot, noise=False))
+    out = {}
+    for name in args.tasks.split(","):
+        t0 = time.process_time()
+        out[name] = r = spread(runner, name, args.paths, args.seed)
+        print(f"{name}: {r['successful']} ok, {r['failed']} failed; |score| "
+              f"{r['abs_score_min']:.1f} .. {r['abs_score_max']:.1f}, spread "
+              f"{r['spread']:.1f}x ({time.process_time() - t0:.0f} s CPU)", flush=True)
+        for t in r["trials"]:
+            if not t["success"]:
+                print(f"    failed: {t['why']}")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()
