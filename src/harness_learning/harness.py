@@ -1,0 +1,397 @@
+"""The harness (thesis ch. 6, Table 6.1): its plan and its bookkeeping, without ROS.
+
+A harness config (``config/harness.yaml``) names the cables in routing order and, per cable, its
+two sub-path tasks (sub-path 1 into the first clip, sub-path 2 on from its end into the second,
+no re-grasp)::
+
+    tasks_dir: tasks            # relative to the config file
+    cables:
+      - {cable: spc, sub_paths: [spc1, spc2]}
+      - ...
+
+:func:`load_plan` refuses, before anything moves, a plan whose task files are missing or do
+not chain (sub-path 2 not starting where sub-path 1 ends, another cable), or that has a cable
+in two tasks of the same clip; the error names the files and the fields.
+
+Layout of the harness directory ``DIR``::
+
+    harness.yaml         the plan (its cables and task names), written when the harness starts
+    harness_state.json   {"version", "finished": {task: {"reasons", "trials", "time"}},
+                         "final": "pending"|"running"|"done"}; replaced atomically
+    <task>/              the run directory of each sub-path (harness_learning.memory)
+    final/final.jsonl    one line per cable of the final run (fsync'ed)
+
+Which sub-path is next, what a resume skips and the learned paths come from these files only
+(:func:`next_step`). Positions [m] in the tasks' frame (panda_link0).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path as FsPath
+from typing import Any
+
+import numpy as np
+import yaml
+
+from harness_learning import path as hl_path
+from harness_learning.memory import RunMemory
+from harness_learning.quoting import quote_repr
+
+STATE_VERSION = 1
+STATE_FILE = "harness_state.json"
+PLAN_FILE = "harness.yaml"
+FINAL_DIR = "final"
+FINAL_FILE = "final.jsonl"
+#: [m] farthest sub-path 2's start may lie from sub-path 1's end (path.concatenate's).
+JOIN_TOLERANCE = hl_path.JOIN_TOLERANCE
+
+
+class HarnessError(ValueError):
+    """A harness config or directory that cannot be used; the message names files and fields."""
+
+
+@dataclass(frozen=True)
+class SubPath:
+    """One sub-path of the plan: its task, its task file, its cable and its place."""
+
+    task: hl_path.Task
+    file: FsPath
+    index: int  # 0-based in the learning order
+    first: bool  # sub-path 1 of its cable (its start: the fingers close on the bundle)
+
+    @property
+    def name(self) -> str:
+        return self.task.name
+
+
+@dataclass(frozen=True)
+class CablePlan:
+    """A cable and its two sub-paths (sub-path 1, sub-path 2)."""
+
+    cable: str
+    sub_paths: tuple[SubPath, SubPath]
+
+    @property
+    def clips(self) -> tuple[str, str]:
+        return (self.sub_paths[0].task.clip, self.sub_paths[1].task.clip)
+
+
+@dataclass(frozen=True)
+class HarnessPlan:
+    """The cables in routing order; :attr:`sub_paths` in learning order."""
+
+    source: FsPath
+    cables: tuple[CablePlan, ...]
+
+    @property
+    def sub_paths(self) -> tuple[SubPath, ...]:
+        return tuple(s for c in self.cables for s in c.sub_paths)
+
+    @property
+    def names(self) -> list[str]:
+        return [s.name for s in self.sub_paths]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"cables": [{"cable": c.cable, "sub_paths": [s.name for s in c.sub_paths]}
+                           for c in self.cables]}
+
+    def before(self, name: str) -> tuple[SubPath, ...]:
+        """The sub-paths learned before `name` (their learned paths build its start state)."""
+        names = self.names
+        if name not in names:
+            raise KeyError(f"{name!r} is not a sub-path of {self.source} (known: {names})")
+        return self.sub_paths[:names.index(name)]
+
+
+def load_plan(config_file: str | os.PathLike[str]) -> HarnessPlan:
+    """The validated plan of a harness config (see the module docstring)."""
+    source = FsPath(config_file)
+    try:
+        doc = yaml.safe_load(source.read_text())
+    except OSError as error:
+        raise HarnessError(f"harness config {source}: cannot read it: {error}") from error
+    except yaml.YAMLError as error:
+        raise HarnessError(f"harness config {source}: not YAML: {error}") from error
+    if not isinstance(doc, Mapping):
+        raise HarnessError(f"{source}: expected a mapping with 'cables', got {quote_repr(doc)}")
+    unknown = sorted(set(doc) - {"tasks_dir", "cables"})
+    if unknown:
+        raise HarnessError(f"{source}: unknown key {unknown[0]!r} (known: cables, tasks_dir)")
+    tasks_dir = doc.get("tasks_dir", "tasks")
+    if not isinstance(tasks_dir, str) or not tasks_dir:
+        raise HarnessError(f"{source}: tasks_dir must be a directory name, "
+                           f"got {quote_repr(tasks_dir)}")
+    base = (source.parent / tasks_dir).resolve()
+    cables = doc.get("cables")
+    if not isinstance(cables, list) or not cables:
+        raise HarnessError(f"{source}: cables must be a non-empty list, got {quote_repr(cables)}")
+    plans: list[CablePlan] = []
+    for k, entry in enumerate(cables):
+        plans.append(_cable(entry, f"{source}: cables[{k}]", base, 2 * k))
+    plan = HarnessPlan(source, tuple(plans))
+    _check_unique(plan)
+    return plan
+
+
+def _cable(entry: Any, where: str, base: FsPath, first_index: int) -> CablePlan:
+    if not isinstance(entry, Mapping) or set(entry) != {"cable", "sub_paths"}:
+        raise HarnessError(f"{where}: expected {{cable: NAME, sub_paths: [TASK1, TASK2]}}, "
+                           f"got {quote_repr(entry)}")
+    cable, names = entry["cable"], entry["sub_paths"]
+    if not isinstance(cable, str) or not cable:
+        raise HarnessError(f"{where}.cable must be a name, got {quote_repr(cable)}")
+    if (not isinstance(names, list) or len(names) != 2
+            or not all(isinstance(n, str) and n for n in names)):
+        raise HarnessError(f"{where}.sub_paths must be two task names, got {quote_repr(names)}")
+    subs = []
+    for j, name in enumerate(names):
+        file = base / f"{name}.yaml"
+        field = f"{where}.sub_paths[{j}] = {name!r}"
+        if not file.is_file():
+            raise HarnessError(f"{field}: no task file {file}")
+        try:
+            task = hl_path.load_task(file)
+        except (OSError, ValueError, yaml.YAMLError) as error:
+            raise HarnessError(f"{field}: {error}") from error
+        if task.name != name:
+            raise HarnessError(f"{file}: name = {task.name!r}, but {field}")
+        if task.cable != cable:
+            raise HarnessError(f"{file}: cable = {task.cable!r}, but {where}.cable = {cable!r}")
+        subs.append(SubPath(task, file, first_index + j, first=j == 0))
+    one, two = subs
+    gap = float(np.linalg.norm(np.subtract(two.task.start, one.task.end)))
+    if gap > JOIN_TOLERANCE:
+        raise HarnessError(
+            f"{two.file}: start = {list(two.task.start)} is not where sub-path 1 ends "
+            f"({one.file}: end = {list(one.task.end)}, {gap * 1e3:.3f} mm away): sub-path 2 "
+            "goes on from there without re-grasp")
+    for field in ("frame", "orientation"):
+        if getattr(one.task, field) != getattr(two.task, field):
+            raise HarnessError(f"{two.file}: {field} = {getattr(two.task, field)!r} differs "
+                               f"from {one.file}: {field} = {getattr(one.task, field)!r}")
+    return CablePlan(cable, (one, two))
+
+
+def _check_unique(plan: HarnessPlan) -> None:
+    seen_task: dict[str, FsPath] = {}
+    seen_clip: dict[tuple[str, str], FsPath] = {}
+    seen_cable: dict[str, int] = {}
+    for k, c in enumerate(plan.cables):
+        if c.cable in seen_cable:
+            raise HarnessError(f"{plan.source}: cables[{k}].cable = {c.cable!r} is also "
+                               f"cables[{seen_cable[c.cable]}].cable")
+        seen_cable[c.cable] = k
+        for s in c.sub_paths:
+            if s.name in seen_task:
+                raise HarnessError(f"{plan.source}: task {s.name!r} appears twice")
+            seen_task[s.name] = s.file
+            key = (s.task.cable, s.task.clip)
+            if key in seen_clip:
+                raise HarnessError(f"{seen_clip[key]} and {s.file}: cable = {key[0]!r} in two "
+                                   f"tasks of the same clip = {key[1]!r}")
+            seen_clip[key] = s.file
+
+
+# --- the harness directory ---------------------------------------------------------------
+
+
+@dataclass
+class HarnessState:
+    """What harness_state.json holds: the finished sub-paths and the final run's phase."""
+
+    finished: dict[str, dict[str, Any]]
+    final: str = "pending"  # "pending" | "running" | "done"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"version": STATE_VERSION, "finished": self.finished, "final": self.final}
+
+
+@dataclass(frozen=True)
+class Step:
+    """What the harness does next: "learn" `sub_path` (resume: its run directory holds
+    progress to continue), "final" (the final run, from cable `cable_index`), or "done"."""
+
+    kind: str
+    sub_path: SubPath | None = None
+    resume: bool = False
+    cable_index: int = 0
+
+
+class HarnessDir:
+    """Reads and writes a harness directory (see the module docstring). One writer at a time."""
+
+    def __init__(self, root: str | os.PathLike[str], plan: HarnessPlan) -> None:
+        self.root, self.plan = FsPath(root), plan
+        self.state_file = self.root / STATE_FILE
+        self.final_file = self.root / FINAL_DIR / FINAL_FILE
+
+    def run_dir(self, name: str) -> FsPath:
+        return self.root / name
+
+    def begin(self, resume: bool) -> HarnessState:
+        """Start (a new harness: the directory holds no harness nor any sub-path's trials)
+        or resume (the directory's plan must be this one); returns the state."""
+        if self.state_file.exists():
+            if not resume:
+                raise HarnessError(f"harness directory {self.root} already holds "
+                                   f"{STATE_FILE}: resume it (resume:=true) or choose another")
+            saved = yaml.safe_load((self.root / PLAN_FILE).read_text())
+            if saved != self.plan.to_dict():
+                wanted = quote_repr(self.plan.to_dict())
+                raise HarnessError(f"{self.root / PLAN_FILE} routes {quote_repr(saved)}, not "
+                                   f"the plan of {self.plan.source} {wanted}")
+            return self.read_state()
+        busy = [n for n in self.plan.names if RunMemory(self.run_dir(n)).has_progress()]
+        if busy and not resume:
+            raise HarnessError(f"{self.run_dir(busy[0])} already holds trials: resume the "
+                               "harness (resume:=true) or choose another directory")
+        self.root.mkdir(parents=True, exist_ok=True)
+        _atomic_write(self.root / PLAN_FILE, yaml.safe_dump(self.plan.to_dict()).encode())
+        state = HarnessState({})
+        self.write_state(state)
+        return state
+
+    def read_state(self) -> HarnessState:
+        try:
+            doc = json.loads(self.state_file.read_text())
+        except (OSError, ValueError) as error:
+            raise HarnessError(f"{self.state_file}: unreadable: {error}") from error
+        if not isinstance(doc, Mapping) or doc.get("version") != STATE_VERSION:
+            raise HarnessError(f"{self.state_file}: version = "
+                               f"{quote_repr(getattr(doc, 'get', lambda _: doc)('version'))}, "
+                               f"expected {STATE_VERSION}")
+        unknown = sorted(set(doc.get("finished", {})) - set(self.plan.names))
+        if unknown:
+            raise HarnessError(f"{self.state_file}: finished sub-path {unknown[0]!r} is not in "
+                               f"the plan {self.plan.names}")
+        return HarnessState(dict(doc.get("finished", {})), str(doc.get("final", "pending")))
+
+    def write_state(self, state: HarnessState) -> None:
+        _atomic_write(self.state_file, json.dumps(state.to_dict(), allow_nan=False).encode())
+
+    def next_step(self, state: HarnessState) -> Step:
+        """The first sub-path not finished (resume when its run directory holds progress),
+        then the final run from its first cable without a line in final.jsonl."""
+        for s in self.plan.sub_paths:
+            if s.name not in state.finished:
+                return Step("learn", s, RunMemory(self.run_dir(s.name)).has_progress())
+        if state.final == "done":
+            return Step("done")
+        return Step("final", cable_index=len(self.final_records()))
+
+    def finish_sub_path(self, state: HarnessState, name: str, reasons: Mapping[str, Any]
+                        ) -> HarnessState:
+        """Record that `name` stopped learning (not by shutdown); returns the new state."""
+        if "shutdown" in reasons:
+            raise ValueError(f"sub-path {name!r} was shut down, not finished")
+        trials = RunMemory(self.run_dir(name)).read_trials(repair=False)
+        spent = trials[-1].wall_time - trials[0].wall_time if trials else 0.0
+        finished = {**state.finished, name: {"reasons": _jsonable(reasons),
+                                             "trials": len(trials), "time": spent}}
+        new = HarnessState(finished, state.final)
+        self.write_state(new)
+        return new
+
+    def learned_path(self, name: str) -> hl_path.Path:
+        """The best path of `name`'s run directory (best_path.yaml), else its initial path."""
+        best = self.run_dir(name) / "best_path.yaml"
+        sub = next(s for s in self.plan.sub_paths if s.name == name)
+        if not best.is_file():
+            return sub.task.initial_path
+        return hl_path.load_task(best).initial_path
+
+    def cable_path(self, cable: CablePlan) -> hl_path.Path:
+        """The cable's two learned sub-paths joined (path.concatenate): one ExecutePath goal."""
+        return hl_path.concatenate([self.learned_path(s.name) for s in cable.sub_paths],
+                                   name=cable.cable)
+
+    # --- the final run -----------------------------------------------------------------
+
+    def final_records(self) -> list[dict[str, Any]]:
+        """The final run's finished cables, in order (a line cut short by a crash dropped)."""
+        if not self.final_file.exists():
+            return []
+        records = []
+        for k, line in enumerate(self.final_file.read_bytes().split(b"\n")):
+            if not line:
+                continue
+            try:
+                records.append(json.loads(line))
+            except ValueError:
+                break  # a crash's half line: the cable is run again
+            if records[-1].get("cable") != self.plan.cables[k].cable:
+                raise HarnessError(f"{self.final_file}: line {k + 1} is cable "
+                                   f"{records[-1].get('cable')!r}, expected "
+                                   f"{self.plan.cables[k].cable!r}")
+        return records
+
+    def append_final(self, cable: CablePlan, path: hl_path.Path, success: bool,
+                     forces: Sequence[float], duration: float, insertions: Mapping[str, bool],
+                     message: str = "") -> dict[str, Any]:
+        """One cable of the final run, fsync'ed: its concatenated path, the measured forces
+        [N] (N_r resampled), duration [s], the camera's check of every insertion so far
+        ({"<cable>/<clip>": inserted})."""
+        records = self.final_records()
+        self._truncate_to(records)
+        line = {"cable": cable.cable, "index": len(records), "tasks": [s.name for s in
+                                                                       cable.sub_paths],
+                "path": path.positions.tolist(), "success": bool(success),
+                "forces": [float(f) for f in forces], "duration": float(duration),
+                "insertions": {k: bool(v) for k, v in insertions.items()},
+                "message": message, "wall_time": time.time()}
+        self.final_file.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.final_file, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        _write_fsynced(fd, (json.dumps(line, allow_nan=False) + "\n").encode())
+        return line
+
+    def _truncate_to(self, records: list[dict[str, Any]]) -> None:
+        """Cut a crash's half line so the next append starts a line of its own."""
+        if not self.final_file.exists():
+            return
+        good = b"".join(json.dumps(r, allow_nan=False).encode() + b"\n" for r in records)
+        if self.final_file.read_bytes() != good:
+            _atomic_write(self.final_file, good)
+
+
+def insertions_due(plan: HarnessPlan, cable_index: int) -> list[tuple[str, str]]:
+    """(cable, clip) of every insertion the camera must confirm after cable `cable_index`."""
+    return [(c.cable, clip) for c in plan.cables[:cable_index + 1] for clip in c.clips]
+
+
+def harness_eta(plan: HarnessPlan, state: HarnessState, current: str, done: int, budget: int,
+                seconds_per_trial: float) -> float:
+    """[s] left for the whole harness: the current sub-path's trials left and a full budget
+    for each sub-path not yet started, at `seconds_per_trial` (the final run not counted)."""
+    left = max(0, budget - done)
+    later = [n for n in plan.names if n not in state.finished and n != current]
+    return (left + budget * len(later)) * max(0.0, seconds_per_trial)
+
+
+def _jsonable(value: Any) -> Any:
+    return json.loads(json.dumps(value, default=str))
+
+
+def _write_fsynced(fd: int, data: bytes) -> None:
+    try:
+        written = 0
+        while written < len(data):
+            written += os.write(fd, data[written:])
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _atomic_write(target: FsPath, data: bytes) -> None:
+    tmp = target.with_name(target.name + ".tmp")
+    _write_fsynced(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644), data)
+    os.replace(tmp, target)
+    fd = os.open(target.parent, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)

@@ -1,0 +1,197 @@
+"""The harness plan and bookkeeping (harness_learning.harness), without ROS."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path as FsPath
+
+import numpy as np
+import pytest
+import yaml
+
+from harness_learning import harness
+from harness_learning import path as hl_path
+from harness_learning.learners.base import TrialResult
+from harness_learning.memory import RunMemory
+
+ROOT = FsPath(__file__).resolve().parents[2]
+CONFIG = ROOT / "config" / "harness.yaml"
+
+
+def copy_config(tmp_path: FsPath) -> FsPath:
+    shutil.copytree(ROOT / "config" / "tasks", tmp_path / "tasks")
+    shutil.copy(CONFIG, tmp_path / "harness.yaml")
+    return tmp_path / "harness.yaml"
+
+
+def edit_task(config: FsPath, name: str, **fields) -> FsPath:
+    file = config.parent / "tasks" / f"{name}.yaml"
+    doc = yaml.safe_load(file.read_text())
+    doc.update(fields)
+    file.write_text(yaml.safe_dump(doc))
+    return file
+
+
+def add_trials(memory: RunMemory, task: hl_path.Task, n: int) -> None:
+    if not memory.has_progress():
+        memory.start(task)
+    path = task.initial_path
+    for _ in range(n):
+        result = TrialResult(path=path, success=True, insertion=True,
+                             forces=np.linspace(0.0, 2.0, 10), score=-1.0)
+        memory.append_trial(result, 0, "squared")
+
+
+def test_the_configured_plan_routes_six_sub_paths_in_order():
+    plan = harness.load_plan(CONFIG)
+    assert plan.names == ["spc1", "spc2", "tpc1", "tpc2", "epc1", "epc2"]
+    assert [s.first for s in plan.sub_paths] == [True, False] * 3
+    assert [s.name for s in plan.before("tpc1")] == ["spc1", "spc2"]
+    assert harness.insertions_due(plan, 1) == [("spc", "clip1"), ("spc", "clip2"),
+                                               ("tpc", "clip1"), ("tpc", "clip2")]
+
+
+def test_a_missing_task_file_is_refused_naming_the_field_and_file(tmp_path):
+    config = copy_config(tmp_path)
+    (tmp_path / "tasks" / "tpc2.yaml").unlink()
+    with pytest.raises(harness.HarnessError, match=r"cables\[1\]\.sub_paths\[1\] = 'tpc2'.*"
+                                                   r"tpc2\.yaml"):
+        harness.load_plan(config)
+
+
+def test_a_sub_path_2_not_starting_at_sub_path_1s_end_is_refused(tmp_path):
+    config = copy_config(tmp_path)
+    edit_task(config, "spc2", start=[0.5, 0.021, 0.01])
+    with pytest.raises(harness.HarnessError, match=r"spc2\.yaml: start = .*spc1\.yaml: end"):
+        harness.load_plan(config)
+
+
+def test_a_cable_in_two_tasks_of_the_same_clip_is_refused(tmp_path):
+    config = copy_config(tmp_path)
+    edit_task(config, "epc2", clip="clip1")
+    with pytest.raises(harness.HarnessError,
+                       match=r"epc1\.yaml and .*epc2\.yaml: cable = 'epc' .* clip = 'clip1'"):
+        harness.load_plan(config)
+
+
+def test_a_task_of_another_cable_is_refused(tmp_path):
+    config = copy_config(tmp_path)
+    doc = yaml.safe_load(config.read_text())
+    doc["cables"][1]["sub_paths"] = ["tpc1", "spc2"]
+    config.write_text(yaml.safe_dump(doc))
+    with pytest.raises(harness.HarnessError, match=r"spc2\.yaml: cable = 'spc', but .*cables"
+                                                   r"\[1\]\.cable = 'tpc'"):
+        harness.load_plan(config)
+
+
+@pytest.mark.parametrize("text, match", [
+    ("cables: []", "cables must be a non-empty list"),
+    ("cables: [{cable: spc, sub_paths: [spc1]}]", r"sub_paths must be two task names"),
+    ("cable: []", "unknown key 'cable'"),
+    ("[", "not YAML"),
+])
+def test_bad_configs_name_the_field(tmp_path, text, match):
+    config = copy_config(tmp_path)
+    config.write_text(text)
+    with pytest.raises(harness.HarnessError, match=match):
+        harness.load_plan(config)
+
+
+def test_next_sub_path_and_what_a_resume_skips(tmp_path):
+    plan = harness.load_plan(CONFIG)
+    hd = harness.HarnessDir(tmp_path / "run", plan)
+    state = hd.begin(resume=False)
+    step = hd.next_step(state)
+    assert (step.kind, step.sub_path.name, step.resume) == ("learn", "spc1", False)
+    for s in plan.sub_paths[:2]:
+        add_trials(RunMemory(hd.run_dir(s.name)), s.task, 3)
+        state = hd.finish_sub_path(state, s.name, {"budget": True})
+    tpc1 = plan.sub_paths[2]
+    add_trials(RunMemory(hd.run_dir("tpc1")), tpc1.task, 2)  # stopped mid sub-path 3
+    # a new process: everything from the files
+    hd2 = harness.HarnessDir(tmp_path / "run", plan)
+    with pytest.raises(harness.HarnessError, match="resume"):
+        hd2.begin(resume=False)
+    state2 = hd2.begin(resume=True)
+    assert sorted(state2.finished) == ["spc1", "spc2"]
+    assert state2.finished["spc1"]["trials"] == 3
+    step = hd2.next_step(state2)
+    assert (step.kind, step.sub_path.name, step.resume) == ("learn", "tpc1", True)
+    with pytest.raises(ValueError, match="shut down"):
+        hd2.finish_sub_path(state2, "tpc1", {"shutdown": True})
+    for s in plan.sub_paths[2:]:
+        state2 = hd2.finish_sub_path(state2, s.name, {"budget": True})
+    step = hd2.next_step(state2)
+    assert (step.kind, step.cable_index) == ("final", 0)
+
+
+def test_a_new_harness_refuses_a_directory_with_trials(tmp_path):
+    plan = harness.load_plan(CONFIG)
+    hd = harness.HarnessDir(tmp_path, plan)
+    add_trials(RunMemory(hd.run_dir("spc1")), plan.sub_paths[0].task, 1)
+    with pytest.raises(harness.HarnessError, match=r"spc1 already holds trials"):
+        hd.begin(resume=False)
+
+
+def test_resume_refuses_another_plan(tmp_path):
+    config = copy_config(tmp_path / "cfg")
+    hd = harness.HarnessDir(tmp_path / "run", harness.load_plan(config))
+    hd.begin(resume=False)
+    doc = yaml.safe_load(config.read_text())
+    doc["cables"] = doc["cables"][:2]
+    config.write_text(yaml.safe_dump(doc))
+    other = harness.HarnessDir(tmp_path / "run", harness.load_plan(config))
+    with pytest.raises(harness.HarnessError, match="routes"):
+        other.begin(resume=True)
+
+
+def test_cable_path_joins_the_learned_sub_paths(tmp_path):
+    plan = harness.load_plan(CONFIG)
+    hd = harness.HarnessDir(tmp_path, plan)
+    hd.begin(resume=False)
+    one, two = plan.cables[0].sub_paths
+    learned = one.task.initial_path.positions.copy()
+    learned[1] += [0.002, -0.003, 0.001]
+    memory = RunMemory(hd.run_dir("spc1"))
+    memory.start(one.task)
+    memory.save_best(one.task, _moved(one.task.initial_path, learned), -1.0)
+    path = hd.cable_path(plan.cables[0])
+    assert len(path) == one.task.n_points + two.task.n_points - 1
+    np.testing.assert_allclose(path.positions[1], learned[1])
+    np.testing.assert_allclose(path.positions[one.task.n_points:],
+                               two.task.initial_path.positions[1:])
+
+
+def _moved(path: hl_path.Path, positions: np.ndarray) -> hl_path.Path:
+    from dataclasses import replace
+    wps = tuple(replace(w, position=tuple(p)) for w, p in zip(path.waypoints, positions,
+                                                              strict=True))
+    return replace(path, waypoints=wps)
+
+
+def test_final_run_lines_survive_a_half_line(tmp_path):
+    plan = harness.load_plan(CONFIG)
+    hd = harness.HarnessDir(tmp_path, plan)
+    state = hd.begin(resume=False)
+    for s in plan.sub_paths:
+        state = hd.finish_sub_path(state, s.name, {"budget": True})
+    cable = plan.cables[0]
+    hd.append_final(cable, hd.cable_path(cable), True, [1.0, 2.0], 3.0,
+                    {"spc/clip1": True, "spc/clip2": True})
+    with hd.final_file.open("ab") as f:
+        f.write(b'{"cable": "tpc", "ind')  # killed while writing
+    assert hd.next_step(state).cable_index == 1
+    cable = plan.cables[1]
+    hd.append_final(cable, hd.cable_path(cable), True, [1.0], 2.0, {"tpc/clip1": False})
+    records = hd.final_records()
+    assert [r["cable"] for r in records] == ["spc", "tpc"]
+    assert records[1]["insertions"] == {"tpc/clip1": False}
+    assert all(json.loads(line) for line in hd.final_file.read_text().splitlines())
+
+
+def test_eta_counts_the_rest_of_the_harness():
+    plan = harness.load_plan(CONFIG)
+    state = harness.HarnessState({"spc1": {}, "spc2": {}})
+    assert harness.harness_eta(plan, state, "tpc1", 1, 4, 10.0) == pytest.approx(
+        (3 + 3 * 4) * 10.0)
