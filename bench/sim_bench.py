@@ -14,6 +14,10 @@ rest afterwards for one top-camera period (the picture the learning loop takes).
 factor = simulated s / wall s, and simulated s / CPU s of this process (higher is faster).
 
     python bench/sim_bench.py [--task spc1] [--frames 10] [--repeat 2]
+    python bench/sim_bench.py --task all [--repeat 1]   # one row per task, all six
+
+--task all: for each of the six tasks, its initial path through the runner and through
+sim_node's loop; prints the CPU real-time factor of sim_node's loop per task.
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")
 from harness_learning import core
 from harness_learning.ros.sim_node import Rates, SimNode
 from harness_learning.sim import World, load_board_config
-from harness_learning.sim.runner import PACKAGE_ROOT, Runner, task_positions
+from harness_learning.sim.runner import PACKAGE_ROOT, TASK_ORDER, Runner, task_positions
 
 
 class Sink:
@@ -74,9 +78,10 @@ def run_as_node(runner: Runner, task, rates: Rates, subscribed: set[str]) -> dic
     node = SimNode(runner.world, runner, task.name, rates, make_publisher=SerialisingPublisher)
     node.reset_world()
     world = runner.world
-    times, joints, _ = runner.plan(task_positions(task)[1:], task.orientation, task.speed)
-    node.command(world.time, times, joints)
+    plan = runner.plan(task_positions(task), task.orientation, task.speed)
+    node.command(world.time, plan.times, plan.joints)
     sim0, wall0, cpu0 = world.time, time.perf_counter(), time.process_time()
+    node.step_once()  # the world, held still since the reset, starts the trial
     while node.moving:
         node.step_once()
     sim1, wall1, cpu1 = world.time, time.perf_counter(), time.process_time()
@@ -98,12 +103,44 @@ def mean_time(fn, n: int) -> float:
     return (time.perf_counter() - t0) / n
 
 
+def all_tasks(repeat: int) -> None:
+    """One row per task of TASK_ORDER: its initial path through the runner and through
+    sim_node's loop (top camera at rest only, wrist off), real-time factors by CPU and wall."""
+    world = World(load_board_config(PACKAGE_ROOT / "config" / "board.yaml"), seed=0)
+    runner = Runner(world)
+    world.render_top()  # the first frame builds the GL context
+    print("real-time factor = simulated s / CPU s of this process (cpu) or / wall s (wall);")
+    print("sim_node: its step loop with serialising publishers, top camera at rest, wrist off")
+    print(f"{'task':<6}{'ok':>4}{'sim s':>7}{'peak N':>8}{'runner cpu':>12}"
+          f"{'sim_node cpu':>14}{'wall':>7}{'+ rest cpu':>12}")
+    top = "/top_camera/image_raw"
+    for name in TASK_ORDER:
+        task = runner.task(name)
+        runner.prepare(name)  # its start state built (earlier tasks, grasp) before timing
+        c0 = time.process_time()
+        result = runner.run_task(name, settle=0.0)
+        cpu_runner = time.process_time() - c0
+        tries = [run_as_node(runner, task, Rates(), {top}) for _ in range(repeat)]
+        r = min(tries, key=lambda x: x["cpu total"])
+        peak = result.raw_forces.max() if result.raw_forces.size else float("nan")
+        print(f"{name:<6}{'yes' if result.success else 'no':>4}{r['sim motion']:>7.2f}"
+              f"{peak:>8.1f}{result.duration / cpu_runner:>12.2f}"
+              f"{r['sim motion'] / r['cpu motion']:>14.2f}"
+              f"{r['sim motion'] / r['wall motion']:>7.2f}"
+              f"{r['sim total'] / r['cpu total']:>12.2f}")
+    print(f"\nmachine load (1, 5, 15 min): {' '.join(f'{x:.2f}' for x in os.getloadavg())} "
+          f"on {os.cpu_count()} cores")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--task", default="spc1")
+    parser.add_argument("--task", default="spc1", help="a task, or 'all': one row per task")
     parser.add_argument("--frames", type=int, default=10, help="renders timed per camera")
     parser.add_argument("--repeat", type=int, default=2, help="runs per sim_node row (best)")
     args = parser.parse_args()
+    if args.task == "all":
+        all_tasks(args.repeat)
+        return
 
     t0 = time.perf_counter()
     world = World(load_board_config(PACKAGE_ROOT / "config" / "board.yaml"), seed=0)

@@ -2,7 +2,8 @@
 """launch/sim.launch end to end: the streams sim_node publishes (simulation time), spc1's
 initial path through /learning_server/execute_path, /sim_node/release, the camera node's mask
 of the clips from config/camera.yaml, /sim_node/reset (also to a named state: the clock never
-goes back) and a path 3 cm beside clip1.
+goes back), a path 3 cm beside clip1, and spc's whole cable path (spc1 + spc2 concatenated)
+as one goal into both clips.
 
 Pictures as the supervisor takes them: released, lifted 5 cm, at the task's picture position;
 the static frame is the bundle at its start with the arm at the picture position."""
@@ -126,6 +127,17 @@ class SimLaunch(unittest.TestCase):
                 return np.array([[(p.x, p.y, p.z) for p in m.points] for m in fresh[0].markers])
             rospy.sleep(0.05)
         self.fail("no /sim/board_markers after the reset")
+
+    def test_spc_whole_cable_path_as_one_goal_goes_into_both_clips(self):
+        second = hl_path.load_task(DEFAULT_ROBOT_YAML.parent / "tasks" / "spc2.yaml")
+        whole = hl_path.concatenate([self.task.initial_path, second.initial_path])
+        self.reset_and_cables()
+        result = self.run_path(whole)
+        self.assertTrue(result.success, result.message)
+        self.assertEqual(len(result.waypoint_times), len(whole))
+        mask = self.picture(second.end)
+        self.assertTrue(self.inserted(mask, "clip1"), "camera: spc not in clip1")
+        self.assertTrue(self.inserted(mask, "clip2"), "camera: spc not in clip2")
 
     def test_streams_run_in_simulation_time(self):
         wall0, t0 = rospy.get_rostime(), rospy.get_time()

@@ -6,9 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from harness_learning.execution import check_start
 from harness_learning.ros.sim_node import Rates, SimNode
 from harness_learning.sim import World, load_board_config
-from harness_learning.sim.runner import PACKAGE_ROOT, TRACKING_SETTLE, Runner
+from harness_learning.sim.runner import PACKAGE_ROOT, TRACKING_SETTLE, Runner, task_positions
 
 
 class Recorder:
@@ -16,7 +17,7 @@ class Recorder:
     subscribes the wrist camera."""
 
     def __init__(self, topic: str, kind, queue_size=None) -> None:
-        self.topic, self.published = topic, []
+        self.topic, self.published, self.last = topic, [], None
 
     def get_num_connections(self) -> int:
         return 0 if "wrist" in self.topic else 1
@@ -25,6 +26,9 @@ class Recorder:
         stamp = msg.clock if hasattr(msg, "clock") else getattr(msg, "header", None)
         stamp = stamp if stamp is None or hasattr(stamp, "to_sec") else stamp.stamp
         self.published.append(None if stamp is None else stamp.to_sec())
+        if hasattr(msg, "wrench"):
+            f, t = msg.wrench.force, msg.wrench.torque
+            self.last = (f.x, f.y, f.z, t.x, t.y, t.z)
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +44,7 @@ def test_reset_to_a_named_state_restores_it_but_the_clock_never_goes_back(node):
     saved_time, saved_cable = world.time, world.cable_points("spc")
     q = world.joint_positions
     q_moved = q + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.3])
-    node.command(world.time, np.array([0.2]), q_moved[None])
+    node.command(world.time, np.array([0.0, 0.2]), np.vstack([q, q_moved]))
     for _ in range(300):
         node.step_once()
     assert not np.allclose(world.joint_positions, q)
@@ -51,6 +55,7 @@ def test_reset_to_a_named_state_restores_it_but_the_clock_never_goes_back(node):
     np.testing.assert_allclose(world.joint_positions, q)
     node.step_once()  # the arm holds the restored joints, it does not return to q_moved
     np.testing.assert_allclose(world.joint_positions, q, atol=1e-9)
+    node.reset_world("named")
     clock = node.clock_pub.published
     assert clock and np.all(np.diff(clock) > 0.0)
 
@@ -62,7 +67,7 @@ def test_streams_come_at_their_rates_the_top_camera_only_at_rest_the_wrist_only_
         pub.published.clear()
     t0 = world.time
     q = world.joint_positions
-    node.command(t0, np.array([0.6]), (q + 0.05)[None])  # moving for 0.6 s + settling
+    node.command(t0, np.array([0.0, 0.6]), np.vstack([q, q + 0.05]))  # 0.6 s + settling
     while world.time < t0 + 1.5:
         node.step_once()
     span = world.time - t0
@@ -73,6 +78,71 @@ def test_streams_come_at_their_rates_the_top_camera_only_at_rest_the_wrist_only_
     assert top.size >= 1 and np.all(top >= t0 + 0.6), top  # none while moving
     assert top[0] <= t0 + 0.6 + TRACKING_SETTLE + 0.002, top  # the first at once at rest
     assert not node.wrist_pub.published  # 10 Hz, but only while subscribed
+
+
+def test_a_trajectory_whose_first_point_is_far_from_the_joints_is_refused(node):
+    world = node.world
+    q = world.joint_positions
+    far = q + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2 * node.max_start_distance])
+    node.command(world.time, np.array([0.0, 0.5]), np.vstack([far, far]))
+    for _ in range(100):
+        node.step_once()
+    np.testing.assert_allclose(world.joint_positions, q, atol=1e-9)
+    with pytest.raises(ValueError, match="from the current joints"):
+        check_start(far, q, tuple(f"panda_joint{i}" for i in range(1, 8)),
+                    node.max_start_distance)
+
+
+def test_grasp_with_no_bundle_between_the_fingers_fails_saying_so(node):
+    node.reset_world("initial")  # the fingers high above the board
+    with pytest.raises(RuntimeError, match="bundle"):
+        node._grasp()
+    assert node.world.grasped is None
+
+
+def _trial(node, state: str, seed: int, idle_steps: int, delay: float, plan) -> np.ndarray:
+    """The wrench readings [N, N·m] of one trial after ~reset to state and an idle time."""
+    node.reset_world(state, trial_seed=seed)
+    for _ in range(idle_steps):
+        node.step_once()
+    node.command(node.world.time + delay, plan.times, plan.joints)
+    readings = []
+    while len(readings) < 500:
+        node.step_once()
+        if not node._frozen:
+            readings.append(node.wrench_pub.last)
+    return np.array(readings)
+
+
+def test_reset_gives_the_same_trial_whatever_the_idle_time_and_the_trials_before():
+    world = World(load_board_config(PACKAGE_ROOT / "config" / "board.yaml"), noise=True)
+    runner = Runner(world)
+    node = SimNode(world, runner, "spc1", make_publisher=Recorder, seed=4)
+    node.reset_world()
+    world.save_state("trial")
+    task = runner.task("spc1")
+    plan = runner.plan(task_positions(task), task.orientation, task.speed)
+    first = _trial(node, "trial", 7, 13, 0.0, plan)
+    other = _trial(node, "trial", 8, 0, 0.0021, plan)  # another trial in between
+    world.data.time += 100.0  # and a later clock
+    again = _trial(node, "trial", 7, 211, 0.0137, plan)
+    assert np.array_equal(first, again)
+    assert not np.array_equal(first, other)  # another seed, other noise
+    assert np.max(np.abs(first - other)) < 1.0  # ... and only the noise differs
+
+
+def test_bias_drift_grows_the_published_wrench_with_simulated_time():
+    world = World(load_board_config(PACKAGE_ROOT / "config" / "board.yaml"), noise=False)
+    node = SimNode(world, Runner(world), "spc1", make_publisher=Recorder,
+                   bias_drift=[0.0, 0.0, 2.0, 0.0, 0.0, 0.0])
+    node.reset_world("initial")
+    t0 = node._drift_origin
+    for _ in range(300):
+        node.step_once()
+    drift = np.array(node.wrench_pub.last) - world.wrench()
+    np.testing.assert_allclose(drift, [0.0, 0.0, 2.0 * (world.time - t0) / 60.0, 0, 0, 0],
+                               atol=1e-12)
+    assert drift[2] > 0.009
 
 
 class Connection:

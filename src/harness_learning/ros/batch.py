@@ -1,10 +1,13 @@
-"""Batched publishing of a high-rate topic over rospy's TCPROS connections."""
+"""sim_node's publishing: the streams' rates and batched publishing of a high-rate topic over
+rospy's TCPROS connections."""
 
 from __future__ import annotations
 
 import contextlib
 import io
+from dataclasses import dataclass
 
+import rospy
 from rospy.msg import serialize_message
 
 
@@ -42,3 +45,33 @@ class Batch:
             except Exception:  # as rospy's publish(): a failed connection is dropped
                 with contextlib.suppress(Exception):
                     connection.close()  # calls back into the topic's remove_connection
+
+
+@dataclass(frozen=True)
+class Rates:
+    """Publishing rates [Hz of simulated time]; 0 = never (top_camera_moving only)."""
+
+    joint_state: float = 250.0
+    clock: float = 250.0
+    top_camera: float = 2.0
+    top_camera_moving: float = 0.0
+    wrist_camera: float = 1.0
+    markers: float = 2.0
+
+    def __post_init__(self) -> None:
+        for key, value in vars(self).items():
+            least = "≥ 0" if key == "top_camera_moving" else "> 0"
+            if not (value >= 0.0 if key == "top_camera_moving" else value > 0.0):
+                raise ValueError(f"sim_node rate {key} = {value!r} Hz: must be {least}")
+
+    @staticmethod
+    def from_parameters() -> Rates:
+        """From the private parameters ~<field>_rate (~marker_rate for markers)."""
+        d = Rates()
+        return Rates(**{f: float(rospy.get_param(f"~{f.rstrip('s')}_rate", v))
+                        for f, v in vars(d).items()})
+
+
+def every(rate: float, dt: float) -> int:
+    """Steps of dt [s] between two events at rate [Hz]; 0 = never."""
+    return max(1, round(1.0 / rate / dt)) if rate > 0.0 else 0

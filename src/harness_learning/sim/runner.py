@@ -1,9 +1,15 @@
-"""Executing tool paths in the simulated world without ROS.
+"""Executing tool paths in the simulated world without ROS, with the learning server's code.
 
-The learning server's job done directly on a `World`: plan the straight-segment TCP path with
-the core kinematics (``cartesian_path`` + ``time_parametrize``), step the world along the joint
-trajectory, record the F/T sensor's wrench at its sample rate, turn it into the contact force
-(DESIGN §6, d_SC from robot.yaml) and resample it (DESIGN §7).
+A trial is what the learning server does for an ExecutePath goal (harness_learning.execution:
+`validate_path`, `plan_path`, the tare, `ForceRecorder` with its force-limit stop, the
+resampling, `measured_waypoint_times`), done directly on a `World`: the arm follows the plan
+through the controller's `TrajectoryFollower` and `ArmTracking`, the F/T sensor is read at its
+sample rate. The runner and sim_node give the same trial from the same state.
+
+Reproducible trials (issue 18): a trial depends only on the world state it starts from and its
+noise seed. The follower runs on the trial's own clock (0 at its start, k·dt after k steps),
+so the world clock's reading never enters the arithmetic; a restored state holds everything
+that moves (harness_learning.sim.state); `noise_seed` restarts the sensor noise stream.
 
 `Runner` also prepares the named world states the sub-paths start from: the six tasks form a
 chain (spc1, spc2, tpc1, tpc2, epc1, epc2) in which each task's ``initial_state`` is the
@@ -14,22 +20,33 @@ still grasped. Frames: positions in ``panda_link0``; quaternions (x, y, z, w). U
 from __future__ import annotations
 
 import math
-import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from harness_learning import core
-from harness_learning.execution import interpolate_joints
+from harness_learning import path as hl_path
+from harness_learning.execution import (
+    ForceRecorder,
+    GoalError,
+    PathRequest,
+    Plan,
+    measured_waypoint_times,
+    plan_path,
+    tare_bias,
+    validate_path,
+)
+from harness_learning.joint_trajectory import TrajectoryFollower
+from harness_learning.robot_config import RobotConfig
 from harness_learning.robot_description import panda_kinematics
+from harness_learning.rotations import quaternion_from_axis_angle, quaternion_multiply
+from harness_learning.sim.tasks import check_task
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[3]
 TASKS_DIR = PACKAGE_ROOT / "config" / "tasks"
-DEFAULT_ROBOT_YAML = PACKAGE_ROOT / "config" / "robot.yaml"
 TASK_ORDER = ("spc1", "spc2", "tpc1", "tpc2", "epc1", "epc2")
 SENSOR_PERIOD = 0.001  # [s] the F/T sensor's sample period (1 kHz)
 APPROACH_HEIGHT = 0.06  # [m] height above a grasp point from which the fingers descend
@@ -38,37 +55,23 @@ START_TOLERANCE = 0.003  # [m] TCP within this of a task's start counts as being
 GRASP_ALIGN_ANGLE = math.radians(15.0)  # [rad] bundles further off the channel are grasped turned
 TRACKING_BANDWIDTH = 60.0  # [rad/s] of the arm's joint tracking (ArmTracking)
 TRACKING_SETTLE = 0.1  # [s] the arm needs after the command's end to reach it (< 1 mrad)
+PLAN_CACHE = 64  # plans kept for repeated goals
 
 
-@dataclass(frozen=True)
-class RobotParams:
-    """What the runner needs from robot.yaml: d_sc [m], force_limit [N], n_r, step [m]."""
-
-    d_sc: float
-    force_limit: float
-    n_r: int
-    cartesian_step: float
-
-    @staticmethod
-    def from_yaml(robot_yaml: str | Path | None = None) -> RobotParams:
-        path = Path(robot_yaml) if robot_yaml is not None else DEFAULT_ROBOT_YAML
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-        try:
-            return RobotParams(d_sc=float(data["tool"]["d_sc"]),
-                               force_limit=float(data["server"]["force_limit"]),
-                               n_r=int(data["server"]["n_r"]),
-                               cartesian_step=float(data["kinematics"]["cartesian_step"]))
-        except (KeyError, TypeError) as error:
-            raise ValueError(f"{path}: missing key {error}") from error
+def tare_noise_seed(noise_seed: int) -> list[int]:
+    """The seed of the noise of the tare readings taken before a trial of noise_seed (apart
+    from the motion's stream, which starts from noise_seed itself)."""
+    return [int(noise_seed), 0]
 
 
 @dataclass(frozen=True)
 class RunResult:
     """One execution: success, why not, contact forces and timing.
 
-    forces (n_r,) [N] resampled contact force (empty when nothing was recorded);
-    raw_forces (N_s,) [N] one per sensor sample; duration [s] simulated time of the motion;
-    waypoint_times (M,) [s] at which the TCP passed each commanded position.
+    forces (n_r,) [N] resampled contact force (empty on failure); raw_forces (N_s,) [N] one per
+    sensor sample; duration [s] simulated time of the motion; waypoint_times (M,) [s] from the
+    motion's start at which the arm passed each point of the path, start included (0), measured
+    on the tracked joints; bias (6,) [N, N·m] the tare subtracted from every wrench.
     """
 
     success: bool
@@ -77,61 +80,11 @@ class RunResult:
     raw_forces: np.ndarray
     duration: float
     waypoint_times: np.ndarray
+    bias: np.ndarray
 
 
-class TrajectoryFollower:
-    """A joint-trajectory controller in simulation time, as ros_control's would behave.
-
-    `command(start, times, joints)` queues a trajectory: times (K,) [s] from its start, joints
-    (K, 7) [rad]. When the world time reaches `start` [s] it replaces whatever was running; the
-    arm then moves linearly from where it was commanded at that instant to the first point (at
-    once if that point's time is 0, so a single-point "hold" stops the arm), and on through the
-    others. `sample(t)` is the joint command (7,) at time t. Thread-safe.
-    """
-
-    def __init__(self, q: np.ndarray) -> None:
-        self._lock = threading.Lock()
-        self._times = np.zeros(1)
-        self._joints = np.asarray(q, dtype=float).reshape(1, 7).copy()
-        self._pending: list[tuple[float, np.ndarray, np.ndarray]] = []
-
-    def command(self, start: float, times: np.ndarray, joints: np.ndarray) -> None:
-        times = np.asarray(times, dtype=float).reshape(-1)
-        joints = np.asarray(joints, dtype=float)
-        if joints.ndim != 2 or joints.shape != (times.size, 7) or times.size == 0:
-            raise ValueError(f"trajectory needs (K,) times and (K, 7) joints, got "
-                             f"{times.shape} and {joints.shape}")
-        if np.any(np.diff(times) < 0.0) or times[0] < 0.0:
-            raise ValueError(f"trajectory times must be >= 0 and rising, got {times.tolist()}")
-        with self._lock:
-            self._pending = [p for p in self._pending if p[0] < start]
-            self._pending.append((float(start), times, joints))
-
-    def hold(self, q: np.ndarray) -> None:
-        """Drops every trajectory and holds q (7,) [rad] (after a reset of the world)."""
-        with self._lock:
-            self._pending = []
-            self._times = np.zeros(1)
-            self._joints = np.asarray(q, dtype=float).reshape(1, 7).copy()
-
-    def sample(self, t: float) -> np.ndarray:
-        with self._lock:
-            while self._pending and self._pending[0][0] <= t:
-                start, times, joints = self._pending.pop(0)
-                q_now = self._interpolate(start)
-                self._times = np.concatenate(([start], start + times))
-                self._joints = np.vstack((q_now, joints))
-            return self._interpolate(t)
-
-    @property
-    def end_time(self) -> float:
-        """[s] world time at which the running trajectory (and any queued one) ends."""
-        with self._lock:
-            ends = [self._times[-1]] + [s + tt[-1] for s, tt, _ in self._pending]
-            return float(max(ends))
-
-    def _interpolate(self, t: float) -> np.ndarray:
-        return interpolate_joints(self._times, self._joints, t)
+def _failed(message: str) -> RunResult:
+    return RunResult(False, message, np.zeros(0), np.zeros(0), 0.0, np.zeros(0), np.zeros(6))
 
 
 class ArmTracking:
@@ -162,24 +115,12 @@ class ArmTracking:
         return self.q.copy()
 
 
-def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a ⊗ b of quaternions (x, y, z, w)."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return np.array([aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw,
-                     aw * bw - ax * bx - ay * by - az * bz])
-
-
-def load_task(name_or_path: str | Path, tasks_dir: str | Path | None = None) -> Any:
-    """The task of config/tasks/<name>.yaml (or of a file path), via `harness_learning.path`."""
-    from harness_learning import path as path_module
-
+def task_file(name_or_path: str | Path, tasks_dir: str | Path | None = None) -> Path:
+    """The file of task `name_or_path`: config/tasks/<name>.yaml, or the given .yaml path."""
     candidate = Path(name_or_path)
-    if candidate.suffix not in (".yaml", ".yml"):
-        candidate = Path(tasks_dir or TASKS_DIR) / f"{name_or_path}.yaml"
-    return path_module.load_task(candidate)
+    if candidate.suffix in (".yaml", ".yml"):
+        return candidate
+    return Path(tasks_dir or TASKS_DIR) / f"{name_or_path}.yaml"
 
 
 def task_positions(task: Any) -> np.ndarray:
@@ -190,75 +131,108 @@ def task_positions(task: Any) -> np.ndarray:
 class Runner:
     """Executes paths and tasks in `world` (a `harness_learning.sim.World`)."""
 
-    def __init__(self, world: Any, robot_yaml: str | Path | None = None,
+    def __init__(self, world: Any, robot: RobotConfig | None = None,
                  tasks_dir: str | Path | None = None) -> None:
+        """robot: the robot config (default: the world's, read once with it)."""
         self.world = world
-        self.params = RobotParams.from_yaml(robot_yaml)
-        self.kinematics = panda_kinematics(robot_yaml)
+        robot = robot or world.robot
+        self.config = robot.server
+        self.kinematics = panda_kinematics(robot)
         self.tasks_dir = Path(tasks_dir or TASKS_DIR)
         self._states: set[str] = set()
         self._tasks: dict[str, Any] = {}
+        self._plans: dict[tuple, Plan] = {}  # the latest PLAN_CACHE plans, oldest first
 
     # --- single motions -------------------------------------------------------------------
-    def plan(self, positions: np.ndarray, orientation: Sequence[float], speed: float,
-             q_start: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(times (K,) [s], joints (K, 7) [rad], waypoint_indices (M,)) of a TCP path from q_start
-        (default: the world's current joints) through positions (M, 3) [m] at speed [m/s]."""
-        q0 = self.world.joint_positions if q_start is None else np.asarray(q_start, float)
-        path = self.kinematics.cartesian_path(
-            np.asarray(q0, dtype=float), np.asarray(positions, dtype=float).reshape(-1, 3),
-            np.asarray(orientation, dtype=float), step=self.params.cartesian_step)
-        joints = np.asarray(path.joints, dtype=float)
-        times = np.asarray(self.kinematics.time_parametrize(
-            joints, np.asarray(path.positions, dtype=float), float(speed)), dtype=float)
-        return times, joints, np.asarray(path.waypoint_indices, dtype=int)
+    def plan(self, positions: np.ndarray, orientation: Sequence[float], speed: float) -> Plan:
+        """The server's plan of a goal (positions (M, 3) [m] in panda_link0, orientation x, y,
+        z, w, speed [m/s]) from the world's current joints; GoalError naming the input.
+
+        A goal planned before from the same joints gets the same plan again (kept for the
+        PLAN_CACHE latest goals): a repeated trial cannot differ by its plan, and the
+        learners' re-executed paths are not planned again."""
+        config = self.config
+        q = self.world.joint_positions
+        request = validate_path(PathRequest(config.base_frame, np.asarray(positions, float),
+                                            np.asarray(orientation, float), float(speed)),
+                                config)
+        key = (q.tobytes(), request.positions.tobytes(), request.orientation.tobytes(),
+               request.speed)
+        if key not in self._plans:
+            if len(self._plans) >= PLAN_CACHE:
+                self._plans.pop(next(iter(self._plans)))
+            self._plans[key] = plan_path(self.kinematics, q, request, config.cartesian_step,
+                                         config.max_duration)
+        return self._plans[key]
 
     def execute(self, positions: np.ndarray, orientation: Sequence[float], speed: float,
-                record: bool = True, settle: float = 0.0,
-                force_limit: float | None = -1.0) -> RunResult:
-        """Moves the TCP through positions (M, 3) [m] at speed [m/s], recording the force.
+                record: bool = True, settle: float = 0.0, force_limit: float | None = -1.0,
+                noise_seed: int | None = None) -> RunResult:
+        """One ExecutePath goal: the TCP through positions (M >= 2, 3) [m] in panda_link0 at
+        speed [m/s], planned from the world's current joints (a learned path's first point is
+        where the TCP is; the orientation turns along the first segment).
 
-        Fails (success False) when planning fails or the contact force exceeds the server's
-        force_limit, which stops the arm where it is (force_limit [N]: -1 = the server's,
-        None = no safety stop). settle [s]: extra time holding the last point, not recorded.
+        As the learning server: the goal validated and planned, the sensor tared at rest (when
+        robot.yaml's server.tare is on), the contact force recorded and, above force_limit [N]
+        (-1: the server's; None: no stop), the arm stopped where it is and the trial failed.
+        settle [s]: extra time holding the last point, not recorded. noise_seed: restart the
+        sensor noise for this trial (None: the stream goes on).
         """
-        limit = self.params.force_limit if force_limit == -1.0 else force_limit
+        config, world = self.config, self.world
+        limit = config.force_limit if force_limit == -1.0 else force_limit
         try:
-            times, joints, indices = self.plan(positions, orientation, speed)
-        except ValueError as error:
-            return RunResult(False, f"planning failed: {error}", np.zeros(0), np.zeros(0),
-                             0.0, np.zeros(0))
-        world = self.world
-        follower = TrajectoryFollower(joints[0])
+            plan = self.plan(positions, orientation, speed)
+            bias = self._tare(noise_seed) if record and config.tare else np.zeros(6)
+        except GoalError as error:
+            return _failed(str(error))
+        if noise_seed is not None:
+            world.seed_noise(noise_seed)
+        recorder = ForceRecorder(config.d_sc, math.inf if limit is None else limit, core, bias)
+        follower = TrajectoryFollower(world.joint_positions)
+        follower.command(0.0, plan.times, plan.joints)  # the trial's clock: 0 at its start
         arm = ArmTracking(world.joint_positions)
-        t0 = world.time
-        follower.command(t0, times, joints)
-        duration = float(times[-1]) + TRACKING_SETTLE
+        duration = plan.duration + TRACKING_SETTLE
         steps_per_sample = max(1, round(SENSOR_PERIOD / world.dt))
         n_steps = math.ceil(duration / world.dt - 1e-9)
-        raw: list[float] = []
-        message = ""
+        times, joints = np.zeros(n_steps + 1), np.empty((n_steps + 1, 7))
+        joints[0] = world.joint_positions
+        message, k = "", 0
         for k in range(1, n_steps + 1):
-            world.step(arm.update(follower.sample(t0 + k * world.dt), world.dt))
+            joints[k] = arm.update(follower.position(k * world.dt), world.dt)
+            world.step(joints[k])
+            times[k] = k * world.dt
             if record and k % steps_per_sample == 0:
-                force = float(core.contact_force(world.wrench(), self.params.d_sc))
-                raw.append(force)
-                if limit is not None and force > limit:
-                    message = (f"force limit exceeded: {force:.1f} N > "
-                               f"{limit:.1f} N at t = {k * world.dt:.3f} s")
+                failure = recorder.add(world.wrench())
+                if failure:
+                    message = f"{failure} at t = {times[k]:.3f} s"
                     break
         if settle > 0.0 and not message:
-            world.step(joints[-1], n=max(1, round(settle / world.dt)))
-        raw_forces = np.asarray(raw, dtype=float)
-        forces = (np.asarray(core.resample_forces(raw_forces, self.params.n_r), dtype=float)
-                  if raw_forces.size else np.zeros(0))
-        return RunResult(not message, message, forces if not message else np.zeros(0),
-                         raw_forces, duration, times[indices])
+            world.step(plan.joints[-1], n=max(1, round(settle / world.dt)))
+        raw_forces = recorder.forces
+        passed = measured_waypoint_times(times[:k + 1], joints[:k + 1],
+                                         plan.joints[plan.waypoint_indices])
+        if message:
+            return RunResult(False, message, np.zeros(0), raw_forces, times[k], passed, bias)
+        forces = recorder.resampled(config.n_r) if record else np.zeros(0)
+        return RunResult(True, "", forces, raw_forces, times[k], passed, bias)
+
+    def _tare(self, noise_seed: int | None) -> np.ndarray:
+        """(6,) the server's tare: the mean wrench over its window with the arm at rest at the
+        start. The world is not stepped meanwhile (the readings are of the state as it is), so
+        that the trial starts from exactly the state restored."""
+        if noise_seed is not None:
+            self.world.seed_noise(tare_noise_seed(noise_seed))
+        n = max(1, round(self.config.tare_window / SENSOR_PERIOD))
+        return tare_bias(np.array([self.world.wrench() for _ in range(n)]))
 
     def move_free(self, positions: np.ndarray, orientation: Sequence[float],
                   speed: float = FREE_SPEED) -> None:
-        """Moves the TCP through positions (M, 3) [m] without recording; raises on failure."""
-        result = self.execute(positions, orientation, speed, record=False)
+        """Moves the TCP from where it is through positions (M, 3) [m] without recording;
+        raises RuntimeError on failure. The orientation turns along the first segment."""
+        points = np.asarray(positions, float).reshape(-1, 3)
+        if len(points) == 1:  # a goal has >= 2 points: the first one half-way there
+            points = np.vstack([0.5 * (self.tcp_position() + points[0]), points])
+        result = self.execute(points, orientation, speed, record=False)
         if not result.success:
             raise RuntimeError(f"free motion failed: {result.message}")
 
@@ -268,16 +242,26 @@ class Runner:
 
     # --- tasks and their named states -----------------------------------------------------
     def task(self, name: str) -> Any:
+        """The task `name` (config/tasks/<name>.yaml, read once)."""
         if name not in self._tasks:
-            self._tasks[name] = load_task(name, self.tasks_dir)
+            task = hl_path.load_task(task_file(name, self.tasks_dir))
+            check_task(task, self.world.board, self.task)  # on its cable / at sub-path 1's end
+            self._tasks[name] = task
         return self._tasks[name]
+
+    def cable_path(self, first: str, second: str) -> Any:
+        """The cable's whole path: `path.concatenate` of the initial paths of its sub-path
+        tasks `first` and `second` (executed as one goal from `first`'s start)."""
+        return hl_path.concatenate([self.task(first).initial_path,
+                                    self.task(second).initial_path])
 
     def prepare(self, name: str) -> None:
         """Puts the world into task `name`'s start state: its initial_state (the earlier
         sub-paths' bundles routed), the fingers at its start holding its cable.
 
         The states are built once per world (running the earlier tasks' initial paths) and
-        saved as ``<task>_start`` / ``<task>_done``; later calls restore them.
+        saved as ``<task>_start`` / ``<task>_done``; every call ends with the start state
+        restored (a restored state's sensor readings are of its positions).
         """
         start_state = f"{name}_start"
         if start_state in self._states:
@@ -295,17 +279,23 @@ class Runner:
             self._approach_and_grasp(task)
         self.world.save_state(start_state)
         self._states.add(start_state)
+        self.restore(start_state)  # the first trial starts as every later one: restored
 
-    def restore(self, state: str) -> None:
-        """Restores the named world state but keeps the clock running forward (sim_node's
-        /clock must never go back; the saved state carries the time it was saved at)."""
+    def restore(self, state: str, noise_seed: int | None = None) -> None:
+        """Restores the named world state: everything that affects the next trial (cables,
+        clip lips, fingers, grasp, contacts, the solver's warm start). The clock keeps running
+        forward (sim_node's /clock never goes back); trials do not read it. noise_seed:
+        restart the sensor noise stream (None: it goes on)."""
         now = self.world.time
         self.world.restore_state(state)
         self.world.data.time = now
+        if noise_seed is not None:
+            self.world.seed_noise(noise_seed)
 
-    def run_task(self, name: str, positions: np.ndarray | None = None,
-                 settle: float = 0.2, force_limit: float | None = -1.0) -> RunResult:
-        """Prepares task `name` and executes its initial path (or positions (M, 3) [m]).
+    def run_task(self, name: str, positions: np.ndarray | None = None, settle: float = 0.2,
+                 force_limit: float | None = -1.0, noise_seed: int | None = None) -> RunResult:
+        """One trial of task `name`: prepares its start state and executes its initial path
+        (or positions (M, 3) [m], the first the task's start) with noise_seed.
 
         After a successful initial path the world is saved as ``<name>_done`` (still grasped).
         """
@@ -313,8 +303,8 @@ class Runner:
         self.prepare(name)
         own = positions is None
         points = task_positions(task) if own else np.asarray(positions, dtype=float)
-        result = self.execute(points[1:], task.orientation, task.speed, settle=settle,
-                              force_limit=force_limit)
+        result = self.execute(points, task.orientation, task.speed, settle=settle,
+                              force_limit=force_limit, noise_seed=noise_seed)
         if own and result.success:
             self.world.save_state(f"{name}_done")
             self._states.add(f"{name}_done")
@@ -347,7 +337,7 @@ class Runner:
         delta = (delta + math.pi / 2) % math.pi - math.pi / 2  # an axis: modulo half a turn
         if abs(delta) < GRASP_ALIGN_ANGLE:
             return np.asarray(task.orientation, dtype=float)
-        turn = np.array([0.0, 0.0, math.sin(delta / 2), math.cos(delta / 2)])
+        turn = quaternion_from_axis_angle((0.0, 0.0, 1.0), delta)
         return quaternion_multiply(turn, np.asarray(task.orientation, dtype=float))
 
     def _approach_and_grasp(self, task: Any) -> None:
