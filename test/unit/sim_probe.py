@@ -25,13 +25,14 @@ def patient_robot():
 class ProbedWorld(World):
     """World recording per step (while `probing`): time [s], the tared noise-free wrench (6,)
     [N, N·m] in the sensor frame, the deepest contact penetration [m], each clip's lip
-    deflection [m] and the two pads' normal forces [N]."""
+    deflection [m], the two pads' normal forces [N] and then what `extra()` returns."""
 
     def __init__(self, *args, **kwargs) -> None:
         kwargs.setdefault("robot", patient_robot())
         super().__init__(*args, **kwargs)
         self.probing = False
         self.rows: list[np.ndarray] = []
+        self.extra = None  # optional callable(): a (k,) array appended to each row
 
     def step(self, q_command: np.ndarray, n: int = 1) -> None:
         if not self.probing:
@@ -43,7 +44,8 @@ class ProbedWorld(World):
                 self.rows.append(np.r_[self.time, self._raw_wrench() - self._tare,
                                        self.contact_penetration(),
                                        [self.clip_deflection(c) for c in self.board.clips],
-                                       self.pad_forces()])
+                                       self.pad_forces(),
+                                       [] if self.extra is None else self.extra()])
 
     def start_probe(self) -> None:
         self.rows, self.probing = [], True

@@ -7,6 +7,7 @@ the strikers keep it between the fingers, the wrist sensor reads the drag.
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 from sim_probe import ProbedWorld
@@ -105,3 +106,39 @@ def test_releasing_opens_the_pads_and_a_grasp_above_the_board_fails_saying_why(h
     result = world.grasp()
     assert not result and world.grasped is None
     assert "no bundle between the fingers" in result.message
+
+
+def finger_contact_force(world) -> np.ndarray:
+    """(3,) [N] sum of the contact forces the bundles exert on the pads and strikers, in the
+    sensor frame."""
+    m, d = world.model, world.data
+    fingers = set(world.fingers.pad_geoms.tolist())
+    total, f6 = np.zeros(3), np.zeros(6)
+    for i in range(d.ncon):
+        c = d.contact[i]
+        if c.geom1 in fingers or c.geom2 in fingers:
+            mujoco.mj_contactForce(m, d, i, f6)
+            on_geom2 = c.frame.reshape(3, 3).T @ f6[:3]  # the normal points from geom1 to 2
+            total += on_geom2 if c.geom2 in fingers else -on_geom2
+    return total @ d.xmat[world._fingers].reshape(3, 3)
+
+
+def test_the_wrist_sensor_reads_the_pads_and_strikers_contact_forces_while_sliding(held):
+    """The F/T sensor between hand and fingers sees the friction and the pad forces: its
+    tared reading balances the contact forces on the fingers (the fingers barely accelerate)."""
+    world, runner = held
+    world.restore_state("held")
+    start = runner.tcp_position()
+    world.extra = lambda: finger_contact_force(world)
+    world.start_probe()
+    result = runner.execute(np.array([start, start - np.array([0.0, 0.08, 0.0])]), ALONG_Y,
+                            0.05, force_limit=None)
+    rows = world.stop_probe()
+    world.extra = None
+    assert result.success, result.message
+    steady = rows[len(rows) // 3: -len(rows) // 6]
+    sensor, contacts = steady[:, 1:4], steady[:, -3:]
+    assert np.abs(contacts[:, 0]).mean() > 3.0  # [N] sliding: the drag along the bundle
+    error = np.linalg.norm(sensor + contacts, axis=1)  # [N] (the sensor reads the reaction)
+    # Only when a segment joint passes the pads do the fingers' own accelerations show.
+    assert np.percentile(error, 90) < 0.6 and error.mean() < 0.3, (error.mean(), error.max())
