@@ -17,11 +17,12 @@ max_start_distance from the arm's joints, as ros_control's would.
 
 Reproducible trials (issue 18): ~reset restores the named state and then holds the world
 still, the clock running, until a trajectory moves the arm (or a grasp, release or board move
-asks for physics): the idle time before a trial changes nothing. The trial then runs on its own
-clock (0 at the trajectory's start, quantised to the physics step) with the sensor noise
-restarted from the trial's seed (the readings before it, e.g. the server's tare, from
-runner.tare_noise_seed(seed)), exactly as `Runner.execute`. The trial seed is ~trial_seed when
-set (>= 0; read at each reset), else seed + the number of resets so far.
+asks for physics; the clock meanwhile at most FROZEN_RTF × wall time): the idle time before a
+trial changes nothing. The trial then runs on its own clock (0 at the trajectory's start,
+quantised to the physics step) with the sensor noise restarted from the trial's seed (the
+readings before it, e.g. the server's tare, from runner.tare_noise_seed(seed)), exactly as
+`Runner.execute`. The trial seed is ~trial_seed when set (>= 0; read at each reset), else
+seed + the number of resets so far.
 
 The top camera renders at top_camera_rate only while the arm is idle (no trajectory running:
 the learning loop takes its pictures at rest; the first frame as soon as the arm has come to
@@ -80,6 +81,7 @@ from harness_learning.sim.runner import (
 from harness_learning.srv import SetBoardPose, SetBoardPoseResponse
 
 MAX_START_DISTANCE = 0.05  # [rad] default: farthest first trajectory point from the joints
+FROZEN_RTF = 2.0  # real-time factor while the world is held still after a reset
 
 
 class SimNode:
@@ -383,14 +385,22 @@ class SimNode:
             served = True
         return served
 
+    def real_time_cap(self) -> float:
+        """Simulated s per wall s the loop may reach now (0: no cap): max_real_time_factor,
+        and at most FROZEN_RTF while the world is held still (its steps cost nothing, and a
+        clock racing ahead would starve the other nodes' stream timeouts)."""
+        if not self._frozen:
+            return self.max_rtf
+        return min(self.max_rtf, FROZEN_RTF) if self.max_rtf > 0.0 else FROZEN_RTF
+
     def spin(self) -> None:
-        wall0, sim0 = time.monotonic(), self.world.time
+        wall0, sim0, cap = time.monotonic(), self.world.time, self.real_time_cap()
         while not rospy.is_shutdown():
-            if self.serve_requests():
-                wall0, sim0 = time.monotonic(), self.world.time
+            if self.serve_requests() or self.real_time_cap() != cap:
+                wall0, sim0, cap = time.monotonic(), self.world.time, self.real_time_cap()
             self.step_once()
-            if self.max_rtf > 0.0:
-                ahead = (self.world.time - sim0) / self.max_rtf - (time.monotonic() - wall0)
+            if cap > 0.0:
+                ahead = (self.world.time - sim0) / cap - (time.monotonic() - wall0)
                 if ahead > 0.0:
                     time.sleep(ahead)
 
