@@ -195,3 +195,25 @@ def test_eta_counts_the_rest_of_the_harness():
     state = harness.HarnessState({"spc1": {}, "spc2": {}})
     assert harness.harness_eta(plan, state, "tpc1", 1, 4, 10.0) == pytest.approx(
         (3 + 3 * 4) * 10.0)
+
+
+def test_the_harness_report_has_twelve_rows_and_the_final_run(tmp_path):
+    from harness_learning import report
+
+    plan = harness.load_plan(CONFIG)
+    hd = harness.HarnessDir(tmp_path, plan)
+    state = hd.begin(resume=False)
+    for s in plan.sub_paths:
+        add_trials(RunMemory(hd.run_dir(s.name)), s.task, 2)
+        state = hd.finish_sub_path(state, s.name, {"budget": True})
+    for k, cable in enumerate(plan.cables):
+        due = {f"{c}/{clip}": True for c, clip in harness.insertions_due(plan, k)}
+        hd.append_final(cable, hd.cable_path(cable), True, np.linspace(0.0, 3.0, 50), 4.0, due)
+    assert report.main([str(tmp_path)]) == 0  # rosrun harness_learning report DIR
+    text = (tmp_path / "report.md").read_text()
+    rows = [x for x in text.splitlines() if x.startswith("| ") and (" I |" in x or " R |" in x)]
+    assert [r.split(" |")[0][2:] for r in rows] == [f"{n} {k}" for n in plan.names
+                                                    for k in "IR"]
+    assert "epc/clip2" in text and "NOT" not in text
+    assert (tmp_path / "final_forces.png").is_file()
+    assert all((tmp_path / n / "fig_6_5.png").is_file() for n in plan.names)
