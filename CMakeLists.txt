@@ -77,6 +77,8 @@ set(PYTHON_NODES
   nodes/camera_node
   nodes/report
   nodes/supervisor
+  nodes/harness
+  nodes/route_harness
   nodes/learn
   nodes/learn_offline
   nodes/gripper_adapter

@@ -1,5 +1,5 @@
 # The two commands a newcomer runs: `make demo` and `make test`. Each sets itself up.
-.PHONY: setup build test demo lint bench clean
+.PHONY: setup build test demo lint bench clean harness
 
 setup:
 	@bash scripts/setup.sh
@@ -14,6 +14,14 @@ demo: setup
 
 bench: setup
 	@bash -c 'source scripts/env.sh && for b in bench/*_bench.py; do echo "== $$b"; python $$b || exit 1; done'
+
+# The whole harness in the simulation (issue 13): six sub-paths learned in order, the final run,
+# DIR/report.md. HARNESS_RESUME=true continues a stopped one.
+HARNESS_DIR ?= runs/harness
+HARNESS_BUDGET ?= 32
+HARNESS_RESUME ?= false
+harness: setup
+	@bash -c 'source scripts/env.sh && rosrun harness_learning route_harness run_dir:=$(abspath $(HARNESS_DIR)) budget:=$(HARNESS_BUDGET) resume:=$(HARNESS_RESUME)'
 
 clean:
 	rm -rf "$$(bash -c 'source scripts/workspace.sh && echo $$HL_WS')" .ws .stamps test-results

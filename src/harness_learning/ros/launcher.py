@@ -79,10 +79,11 @@ def parse_args(argv: Sequence[str]) -> tuple[list[str], int | None]:
     return args, port
 
 
-def main(argv: Sequence[str] | None = None) -> None:
+def main(argv: Sequence[str] | None = None, launch: str = "learn.launch",
+         finisher: str = FINISHER) -> None:
+    """Run `launch` (launch/harness.launch: finisher harness_supervisor) with an exit status."""
     args, port = parse_args(sys.argv[1:] if argv is None else argv)
-    launch_file = roslaunch.rlutil.resolve_launch_arguments(["harness_learning",
-                                                            "learn.launch"])[0]
+    launch_file = roslaunch.rlutil.resolve_launch_arguments(["harness_learning", launch])[0]
     run_id = roslaunch.rlutil.get_or_generate_uuid(None, False)
     roslaunch.configure_logging(run_id)
     log = DeathLog()
@@ -94,7 +95,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     finally:
         parent.shutdown()
     required = {node.name for node in parent.config.nodes if node.required}
-    status, why = exit_status(log.deaths, required)
+    status, why = exit_status(log.deaths, required, finisher)
     if why:
         print(why, file=sys.stderr)
     sys.exit(status)

@@ -1,0 +1,49 @@
+<?xml version="1.0"?>
+<!-- Route the whole harness (issue 13): learn the six sub-paths of config/harness.yaml in order,
+     each in run_dir/TASK/ from the state the earlier sub-paths' learned paths leave, then the
+     final run (each cable's learned sub-paths joined, one goal per cable, the top camera
+     checking every insertion so far) and the harness report run_dir/report.md. sim:=true brings
+     up launch/sim.launch; sim:=false needs launch/robot.launch running. resume:=true continues
+     a stopped or crashed harness: finished sub-paths are skipped, the one in progress resumes
+     from its checkpoint. -->
+<launch>
+  <arg name="sim" default="true" doc="true: in the MuJoCo simulation (launch/sim.launch); false: on the robot stack"/>
+  <arg name="run_dir" default="$(find harness_learning)/runs/harness" doc="harness directory: harness_state.json, one run directory per sub-path, final/final.jsonl, report.md"/>
+  <arg name="budget" default="0" doc="[trials] per sub-path; 0: the learner config's (resume: each run's own)"/>
+  <arg name="resume" default="false" doc="true: continue the harness in run_dir; false: start (run_dir must hold no harness nor trials)"/>
+  <arg name="harness_config" default="$(find harness_learning)/config/harness.yaml" doc="cables in routing order and their two sub-path tasks"/>
+  <arg name="first_task" default="spc1" doc="the harness config's first sub-path: sim_node's start state"/>
+  <arg name="seed" default="0" doc="seed of the learners and of the simulated sensor noise"/>
+  <arg name="learner_config" default="$(find harness_learning)/config/learner.yaml" doc="learner kind, population, elite, step, score, budget"/>
+  <arg name="population" default="0" doc="paths per generation; 0: the learner config's"/>
+  <arg name="elite" default="0" doc="best paths re-executed each generation; 0: the learner config's"/>
+  <arg name="camera_config" default="$(find harness_learning)/config/camera.yaml" doc="camera parameters and clip regions"/>
+  <arg name="rviz" default="false" doc="open rviz with /harness/paths (the sub-path being learned)"/>
+  <arg name="grasp_service" default="/gripper_adapter/grasp" doc="robot: std_srvs/Trigger closing the fingers"/>
+  <arg name="release_service" default="/gripper_adapter/release" doc="robot: std_srvs/Trigger opening the fingers"/>
+
+  <include if="$(arg sim)" file="$(find harness_learning)/launch/sim.launch">
+    <arg name="task" value="$(arg first_task)"/>
+    <arg name="rviz" value="$(arg rviz)"/>
+    <arg name="seed" value="$(arg seed)"/>
+    <arg name="respawn_server" value="true"/>
+  </include>
+  <param if="$(arg sim)" name="/camera_node/timeout" value="10.0"/>
+
+  <node pkg="harness_learning" type="harness" name="harness_supervisor" output="screen" required="true">
+    <param name="harness_config" value="$(arg harness_config)"/>
+    <param name="run_dir" value="$(arg run_dir)"/>
+    <param name="budget" value="$(arg budget)"/>
+    <param name="resume" value="$(arg resume)"/>
+    <param name="seed" value="$(arg seed)"/>
+    <param name="population" value="$(arg population)"/>
+    <param name="elite" value="$(arg elite)"/>
+    <param name="learner_config" value="$(arg learner_config)"/>
+    <param name="camera_config" value="$(arg camera_config)"/>
+    <param name="sim" value="$(arg sim)"/>
+    <param if="$(arg sim)" name="grasp_service" value="/sim_node/grasp"/>
+    <param if="$(arg sim)" name="release_service" value="/sim_node/release"/>
+    <param unless="$(arg sim)" name="grasp_service" value="$(arg grasp_service)"/>
+    <param unless="$(arg sim)" name="release_service" value="$(arg release_service)"/>
+  </node>
+</launch>
