@@ -2,9 +2,11 @@
 # clip1. The fingers close on the bundle near its connector block (0.10 m from it, where it
 # lies on the board); the bundle then slides through the pads while the fingers lift, carry
 # it over clip1 and press it down through the sprung lips (the upper striker pushes it).
-# Hand-made, deliberately not optimal: steep lift-off, high transport, deep press. The two
-# points after the start are mutable (the free, collision-avoiding part); the approach above
-# the clip is imposed exactly (thesis ch. 6). Frame panda_link0; positions [m].
+# Hand-made, deliberately not optimal: steep lift-off swung out 25 mm across the bundle towards
+# the clip's line while it still lies near its block (it is pulled sideways against the block:
+# a ~12 N peak that the box of point 1, x 0.47-0.51, lets the learner remove), high transport,
+# deep press. The two points after the start are mutable (the free, collision-avoiding part);
+# the approach above the clip is imposed exactly (thesis ch. 6). Frame panda_link0; positions [m].
 name: spc1
 cable: spc
 clip: clip1
@@ -17,7 +19,7 @@ end: [0.5, 0.02, 0.01]     # [m] bundle pressed into clip1's channel
 default_bound: 0.015       # [m] half-side of the mutation box of reconstructed points
 reconstructed_mutable: true
 waypoints:
-  - {index: 1, position: [0.465, 0.125, 0.025], mutable: true, bound: 0.015}  # lift-off, steep
+  - {index: 1, position: [0.49, 0.125, 0.025], mutable: true, bound: 0.02}  # lift-off, steep, swung out 25 mm
   - {index: 2, position: [0.48, 0.08, 0.045], mutable: true, bound: 0.02}  # transport, high
   - {index: 5, position: [0.5, 0.02, 0.045], mutable: false}  # above the clip
   - {index: 6, position: [0.5, 0.02, 0.03], mutable: false}  # into the chamfer
