@@ -29,6 +29,10 @@
     <arg name="respawn_server" value="true"/>
   </include>
   <param if="$(arg sim)" name="/camera_node/timeout" value="10.0"/>
+  <!-- The harness supervisor sets these while it runs; a restarted sim_node (resume, on a
+       master that outlived the last launch) starts from its own task's start. -->
+  <param if="$(arg sim)" name="/sim_node/reset_state" value=""/>
+  <param if="$(arg sim)" name="/sim_node/save_state_name" value="saved"/>
 
   <node pkg="harness_learning" type="harness" name="harness_supervisor" output="screen" required="true">
     <param name="harness_config" value="$(arg harness_config)"/>

@@ -1,0 +1,134 @@
+#!/usr/bin/env python3
+"""SIGKILL the harness supervisor during sub-path 3 and during the final run; resume each time.
+
+Starts ``roslaunch harness_learning harness.launch`` (simulation, budget ~budget per
+sub-path, population ~population, elite 1) on the rostest master. Waits until the third
+sub-path's run directory holds a trial, kills the harness supervisor with SIGKILL (it is
+required: roslaunch takes the rest down), relaunches with resume:=true, kills it again once the
+final run has written its first cable, and relaunches until it ends. Then: the lines written
+before each kill are unchanged, every sub-path's trial indices run 0..budget-1 once, the final
+run executed each cable's concatenated learned path once (one line per cable) and the camera
+confirmed all six insertions.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import time
+import unittest
+import xmlrpc.client
+from pathlib import Path as FsPath
+
+import rosgraph
+import rospy
+import rostest
+
+from harness_learning import harness
+from harness_learning.memory import RunMemory
+
+WAIT = 900.0  # [s] wall time for one launch to reach its goal (a loaded 2-core machine)
+TASKS = ["spc1", "spc2", "tpc1", "tpc2", "epc1", "epc2"]
+
+
+def launch(run_dir: FsPath, budget: int, population: int, resume: bool, k: int):
+    args = ["roslaunch", "harness_learning", "harness.launch", f"run_dir:={run_dir}",
+            f"budget:={budget}", f"population:={population}", "elite:=1", "seed:=3",
+            f"resume:={'true' if resume else 'false'}"]
+    log = open(run_dir.parent / f"{run_dir.name}_{k}.log", "w")
+    return subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def lines(file: FsPath) -> list[bytes]:
+    return file.read_bytes().splitlines(keepends=True) if file.exists() else []
+
+
+def harness_pid() -> int:
+    api = rosgraph.Master("/harness_resume_test").lookupNode("/harness_supervisor")
+    code, _, pid = xmlrpc.client.ServerProxy(api).getPid("/harness_resume_test")
+    if code != 1:
+        raise AssertionError(f"getPid of /harness_supervisor failed: {code}")
+    return int(pid)
+
+
+def stop(process: subprocess.Popen, timeout: float) -> int:
+    try:
+        return process.wait(timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGINT)
+        process.wait(30.0)
+        raise AssertionError(f"roslaunch did not end within {timeout} s") from None
+
+
+class HarnessResumeTest(unittest.TestCase):
+    def kill_when(self, process, ready, what: str) -> None:
+        deadline = time.monotonic() + WAIT
+        try:
+            while not ready():
+                self.assertLess(time.monotonic(), deadline, f"never reached: {what}")
+                self.assertIsNone(process.poll(), f"harness.launch ended before {what}")
+                time.sleep(0.2)
+            os.kill(harness_pid(), signal.SIGKILL)
+            stop(process, 60.0)
+        finally:
+            if process.poll() is None:
+                os.killpg(process.pid, signal.SIGINT)
+                process.wait(30.0)
+
+    def test_sigkill_during_sub_path_3_and_the_final_run(self):
+        rospy.init_node("harness_resume_test")
+        run_dir = FsPath(rospy.get_param("~run_dir"))
+        budget, population = int(rospy.get_param("~budget")), int(rospy.get_param("~population"))
+        run_dir.parent.mkdir(parents=True, exist_ok=True)
+        final = run_dir / "final" / "final.jsonl"
+
+        first = launch(run_dir, budget, population, False, 0)
+        self.kill_when(first, lambda: len(lines(run_dir / "tpc1" / "trials.jsonl")) >= 1,
+                       "a trial of sub-path 3")
+        before = {t: lines(run_dir / t / "trials.jsonl") for t in TASKS}
+        self.assertEqual([len(before[t]) for t in TASKS[:2]], [budget, budget])
+        self.assertTrue(1 <= len(before["tpc1"]) < budget, len(before["tpc1"]))
+
+        second = launch(run_dir, budget, population, True, 1)
+        self.kill_when(second, lambda: len(lines(final)) >= 1, "the final run's first cable")
+        mid = {t: lines(run_dir / t / "trials.jsonl") for t in TASKS}
+        final_before = lines(final)
+
+        third = launch(run_dir, budget, population, True, 2)
+        try:
+            self.assertEqual(stop(third, WAIT), 0)
+        finally:
+            if third.poll() is None:
+                os.killpg(third.pid, signal.SIGINT)
+                third.wait(30.0)
+
+        for t in TASKS:
+            after = lines(run_dir / t / "trials.jsonl")
+            self.assertEqual(after[:len(before[t])], before[t], f"{t}: trials rewritten")
+            self.assertEqual(after, mid[t], f"{t}: trials after the learning phase")
+            records = RunMemory(run_dir / t).read_trials()
+            self.assertEqual([r.trial for r in records], list(range(budget)), t)
+        state = json.loads((run_dir / harness.STATE_FILE).read_text())
+        self.assertEqual(sorted(state["finished"]), sorted(TASKS))
+        self.assertEqual(state["final"], "done")
+        done = [json.loads(x) for x in lines(final)]
+        self.assertEqual(lines(final)[:len(final_before)], final_before)
+        self.assertEqual([d["cable"] for d in done], ["spc", "tpc", "epc"])
+        plan = harness.load_plan(harness_config())
+        hd = harness.HarnessDir(run_dir, plan)
+        for d, cable in zip(done, plan.cables, strict=True):
+            self.assertTrue(d["success"], d["message"])
+            self.assertEqual(d["path"], hd.cable_path(cable).positions.tolist())
+        self.assertEqual(done[-1]["insertions"], {f"{c}/{clip}": True for c in ("spc", "tpc",
+                                                  "epc") for clip in ("clip1", "clip2")})
+        self.assertTrue((run_dir / "report.md").is_file())
+
+
+def harness_config() -> FsPath:
+    import rospkg
+
+    return FsPath(rospkg.RosPack().get_path("harness_learning")) / "config" / "harness.yaml"
+
+
+if __name__ == "__main__":
+    rostest.rosrun("harness_learning", "harness_resume", HarnessResumeTest)
