@@ -91,7 +91,8 @@ class BatchCell(Cell, Protocol):
 
 def trial_result(path: Path, outcome: TrialOutcome, score_kind: str) -> TrialResult:
     """The scored trial: S(F) or −10⁶ (DESIGN §8) and the measured waypoint samples
-    (scoring.waypoint_samples_from_times over the outcome's duration and its N_r forces,
+    (scoring.waypoint_samples_from_times over the span from the first waypoint's pass to the
+    last one's, which the N_r forces cover, as the server and the runner record them;
     DESIGN §9). Raises ValueError when the waypoint times do not match the path's points."""
     success = bool(outcome.success)
     forces = np.asarray(outcome.forces if success else [], dtype=float).reshape(-1)
@@ -102,7 +103,9 @@ def trial_result(path: Path, outcome: TrialOutcome, score_kind: str) -> TrialRes
         if times.size != len(path):
             raise ValueError(f"waypoint_times has {times.size} entries, the path {len(path)} "
                              "points (start included)")
-        samples = scoring.waypoint_samples_from_times(times, outcome.duration, forces.size)
+        span = float(times[-1] - times[0])  # the forces cover the first pass to the last
+        if span > 0.0:
+            samples = scoring.waypoint_samples_from_times(times - times[0], span, forces.size)
     return TrialResult(path=path, success=success, insertion=bool(outcome.insertion),
                        forces=forces, score=score, penalties=penalties,
                        waypoint_samples=samples, duration=float(outcome.duration),

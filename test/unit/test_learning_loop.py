@@ -106,6 +106,20 @@ def test_measured_waypoint_times_become_the_samples_the_mutation_uses():
     assert not np.allclose(measured, estimated)
 
 
+def test_waypoint_samples_count_from_the_departure_to_the_arrival_the_forces_cover():
+    # The server and the runner record the forces from the arm leaving the start to its
+    # arrival at the last waypoint: a late departure and a settle after the arrival must not
+    # shift the samples.
+    cell = FakeCell()
+    outcome = cell.perform(T.initial_path, 0)
+    late = TrialOutcome(True, True, outcome.forces, cell.duration + 0.7,
+                        outcome.waypoint_times + 0.3)
+    result = trial_result(T.initial_path, late, "peak_mean_variance")
+    on_time = trial_result(T.initial_path, outcome, "peak_mean_variance")
+    np.testing.assert_array_equal(result.waypoint_samples, on_time.waypoint_samples)
+    assert result.waypoint_samples[0] == 0 and result.waypoint_samples[-1] == N_R - 1
+
+
 def test_a_failed_trial_scores_the_failure_value():
     times = np.linspace(0, 2, len(T.initial_path))
     missed = trial_result(T.initial_path, TrialOutcome(True, False, np.ones(N_R), 2.0, times,

@@ -202,7 +202,7 @@ class Runner:
             world.step(joints[k])
             times[k] = k * world.dt
             if record and k % steps_per_sample == 0:
-                failure = recorder.add(world.wrench())
+                failure = recorder.add(world.wrench(), stamp=times[k])
                 if failure:
                     message = f"{failure} at t = {times[k]:.3f} s"
                     break
@@ -213,7 +213,9 @@ class Runner:
                                          plan.joints[plan.waypoint_indices])
         if message:
             return RunResult(False, message, np.zeros(0), raw_forces, times[k], passed, bias)
-        forces = recorder.resampled(config.n_r) if record else np.zeros(0)
+        # The server's window: from leaving the start to arriving at the last waypoint.
+        forces = (recorder.resampled(config.n_r, float(passed[0]), float(passed[-1]))
+                  if record else np.zeros(0))
         return RunResult(True, "", forces, raw_forces, times[k], passed, bias)
 
     def _tare(self, noise_seed: int | None) -> np.ndarray:
