@@ -4,12 +4,14 @@ Writes ``DIR/report.md``: the thesis' Table 6.1 with two rows per sub-path (I: i
 R: its learned path; learning time, trials, force peak [N], mean [N], variance [N²] and score,
 means over the path's successful runs), the reduction of |score|, links to each sub-path's
 fig. 6.5 panels (report.write_report in ``DIR/<task>/``), the final run's force profile per
-cable (``DIR/final_forces.png``) and its insertion result. Also reached by
-``rosrun harness_learning report DIR`` when DIR holds a harness.
+cable (``DIR/final_forces.png``) and its insertion result. :func:`main` is
+``rosrun harness_learning report DIR``: the harness report when DIR holds a harness, else
+report.main's (one run directory).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path as FsPath
 
 import matplotlib
@@ -113,3 +115,15 @@ def write_harness_report(root: str | FsPath) -> FsPath:
                       "## Final run", "", *final_section(root), ""])
     (root / "report.md").write_text(text)
     return root / "report.md"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``report DIR [--out OUT]``: the harness report of a harness directory, else the report
+    of one run directory (harness_learning.report.main)."""
+    import sys
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    if len(args) == 1 and is_harness(args[0]):
+        print(write_harness_report(args[0]))
+        return 0
+    return report.main(args)

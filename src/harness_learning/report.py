@@ -306,11 +306,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("run_dir", help="run directory holding trials.jsonl")
     parser.add_argument("--out", default=None, help="output directory (default: RUN_DIR)")
     args = parser.parse_args(argv)
-    from harness_learning import harness_report
-
-    if harness_report.is_harness(args.run_dir):  # a harness directory (issue 13)
-        print(harness_report.write_harness_report(args.run_dir))
-        return 0
     problem = missing_trials(FsPath(args.run_dir))
     if problem:
         print(f"report: {problem}", file=sys.stderr)

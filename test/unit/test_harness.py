@@ -198,7 +198,7 @@ def test_eta_counts_the_rest_of_the_harness():
 
 
 def test_the_harness_report_has_twelve_rows_and_the_final_run(tmp_path):
-    from harness_learning import report
+    from harness_learning import harness_report
 
     plan = harness.load_plan(CONFIG)
     hd = harness.HarnessDir(tmp_path, plan)
@@ -209,7 +209,7 @@ def test_the_harness_report_has_twelve_rows_and_the_final_run(tmp_path):
     for k, cable in enumerate(plan.cables):
         due = {f"{c}/{clip}": True for c, clip in harness.insertions_due(plan, k)}
         hd.append_final(cable, hd.cable_path(cable), True, np.linspace(0.0, 3.0, 50), 4.0, due)
-    assert report.main([str(tmp_path)]) == 0  # rosrun harness_learning report DIR
+    assert harness_report.main([str(tmp_path)]) == 0  # rosrun harness_learning report DIR
     text = (tmp_path / "report.md").read_text()
     rows = [x for x in text.splitlines() if x.startswith("| ") and (" I |" in x or " R |" in x)]
     assert [r.split(" |")[0][2:] for r in rows] == [f"{n} {k}" for n in plan.names
