@@ -39,7 +39,7 @@ import numpy as np
 import yaml
 
 from harness_learning import path as hl_path
-from harness_learning.memory import RunMemory
+from harness_learning.memory import RunMemory, atomic_write, write_fsynced
 from harness_learning.quoting import quote_repr
 
 STATE_VERSION = 1
@@ -251,7 +251,7 @@ class HarnessDir:
             raise HarnessError(f"{self.run_dir(busy[0])} already holds trials: resume the "
                                "harness (resume:=true) or choose another directory")
         self.root.mkdir(parents=True, exist_ok=True)
-        _atomic_write(self.root / PLAN_FILE, yaml.safe_dump(self.plan.to_dict()).encode())
+        atomic_write(self.root / PLAN_FILE, yaml.safe_dump(self.plan.to_dict()).encode())
         state = HarnessState({})
         self.write_state(state)
         return state
@@ -272,7 +272,7 @@ class HarnessDir:
         return HarnessState(dict(doc.get("finished", {})), str(doc.get("final", "pending")))
 
     def write_state(self, state: HarnessState) -> None:
-        _atomic_write(self.state_file, json.dumps(state.to_dict(), allow_nan=False).encode())
+        atomic_write(self.state_file, json.dumps(state.to_dict(), allow_nan=False).encode())
 
     def next_step(self, state: HarnessState) -> Step:
         """The first sub-path not finished (resume when its run directory holds progress),
@@ -346,7 +346,7 @@ class HarnessDir:
                 "message": message, "wall_time": time.time()}
         self.final_file.parent.mkdir(parents=True, exist_ok=True)
         fd = os.open(self.final_file, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-        _write_fsynced(fd, (json.dumps(line, allow_nan=False) + "\n").encode())
+        write_fsynced(fd, (json.dumps(line, allow_nan=False) + "\n").encode())
         return line
 
     def _truncate_to(self, records: list[dict[str, Any]]) -> None:
@@ -355,7 +355,7 @@ class HarnessDir:
             return
         good = b"".join(json.dumps(r, allow_nan=False).encode() + b"\n" for r in records)
         if self.final_file.read_bytes() != good:
-            _atomic_write(self.final_file, good)
+            atomic_write(self.final_file, good)
 
 
 def insertions_due(plan: HarnessPlan, cable_index: int) -> list[tuple[str, str]]:
@@ -374,24 +374,3 @@ def harness_eta(plan: HarnessPlan, state: HarnessState, current: str, done: int,
 
 def _jsonable(value: Any) -> Any:
     return json.loads(json.dumps(value, default=str))
-
-
-def _write_fsynced(fd: int, data: bytes) -> None:
-    try:
-        written = 0
-        while written < len(data):
-            written += os.write(fd, data[written:])
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _atomic_write(target: FsPath, data: bytes) -> None:
-    tmp = target.with_name(target.name + ".tmp")
-    _write_fsynced(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644), data)
-    os.replace(tmp, target)
-    fd = os.open(target.parent, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)

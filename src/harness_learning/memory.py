@@ -97,7 +97,7 @@ class RunMemory:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         save_task(task, self.task_file)
         self.trials_file.touch()
-        _fsync_dir(self.run_dir)
+        fsync_path(self.run_dir)
         self._n_trials = 0
 
     def task(self) -> Task:
@@ -127,7 +127,7 @@ class RunMemory:
             raise ValueError(f"extra trial field {clash[0]!r} is a field of the trial line")
         line.update(extra or {})
         data = (json.dumps(line, allow_nan=False) + "\n").encode()
-        _write_fsynced(os.open(self.trials_file, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644),
+        write_fsynced(os.open(self.trials_file, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644),
                        data)
         self._n_trials = index + 1
         return index
@@ -139,7 +139,7 @@ class RunMemory:
         doc = {"version": CHECKPOINT_VERSION, "trials": self.n_trials,
                "learner": dict(learner_state), "extra": dict(extra or {}),
                "saved": time.time()}
-        _atomic_write(self.checkpoint_file, json.dumps(doc, allow_nan=False).encode())
+        atomic_write(self.checkpoint_file, json.dumps(doc, allow_nan=False).encode())
 
     def save_best(self, task: Task, path: Path, mean_score: float | None = None) -> None:
         """Write the best path as a task file (best_path.yaml), atomically."""
@@ -149,7 +149,7 @@ class RunMemory:
         if mean_score is not None:
             text = f"# best path of {task.name}: mean score {mean_score:.6g}\n" + text
         tmp.unlink()
-        _atomic_write(self.best_file, text.encode())
+        atomic_write(self.best_file, text.encode())
 
     # --- reading -------------------------------------------------------------------------
 
@@ -226,7 +226,7 @@ class RunMemory:
             raise ValueError(f"{self.trials_file}: line {lineno} is not a trial: {e}") from e
 
 
-def _write_fsynced(fd: int, data: bytes) -> None:
+def write_fsynced(fd: int, data: bytes) -> None:
     """Writes all of data to the open file descriptor, fsyncs and closes it."""
     try:
         written = 0
@@ -237,14 +237,17 @@ def _write_fsynced(fd: int, data: bytes) -> None:
         os.close(fd)
 
 
-def _atomic_write(target: FsPath, data: bytes) -> None:
+def atomic_write(target: FsPath, data: bytes) -> None:
+    """Replaces target with data atomically (a fsynced temporary file renamed over it, then
+    the directory fsynced): a crash leaves the old or the new content, never a mix."""
     tmp = target.with_name(target.name + ".tmp")
-    _write_fsynced(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644), data)
+    write_fsynced(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644), data)
     os.replace(tmp, target)
-    _fsync_dir(target.parent)
+    fsync_path(target.parent)
 
 
-def _fsync_dir(directory: FsPath) -> None:
+def fsync_path(directory: FsPath) -> None:
+    """Fsyncs a file, or a directory so that a file created or renamed in it survives a crash."""
     fd = os.open(directory, os.O_RDONLY)
     try:
         os.fsync(fd)

@@ -21,6 +21,8 @@ from pathlib import Path
 import rosbag
 import rospy
 
+from harness_learning.memory import fsync_path
+
 DIGITS = 4  # trial_NNNN.bag
 
 
@@ -46,14 +48,6 @@ def check_directory(directory: Path, min_free_bytes: int) -> None:
     if free < min_free_bytes:
         raise OSError(f"trial bags: directory {directory} has {free / 1e6:.1f} MB free, less "
                       f"than the {min_free_bytes / 1e6:.1f} MB required (min_free_bytes)")
-
-
-def _fsync(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 class TrialBagRecorder:
@@ -107,9 +101,9 @@ class TrialBagRecorder:
         if bag is None:
             return
         bag.close()
-        _fsync(active)
+        fsync_path(active)
         os.replace(active, path)
-        _fsync(self.directory)
+        fsync_path(self.directory)
 
     def close(self) -> None:
         """Stops recording and unsubscribes from the topics."""
