@@ -10,6 +10,8 @@ A non-finite joint state or wrench (any component) is a fault of its stream, han
 subscriber callback: hold at the last finite joint state, abort naming topic and component.
 Holds use only finite in-limit joints. Commands are serialised before publishing, so none can
 break the publisher; a failed publish is reported. Times: rospy [s]; joints [rad]; N, N·m.
+(Over 400 lines on purpose: it is the one arm both servers share; split, they would reach into
+each other's state again.)
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import io
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import rospy
@@ -384,6 +387,26 @@ class ArmChannel:
             rospy.sleep(0.002)
         with self._lock:
             execution.recording = False
+
+    def run_goal(self, execution: Execution, action: Any, feedback: Callable[[float, float], None],
+                 result: Any) -> Outcome | None:
+        """Monitors a sent execution for an actionlib goal of `action` (a SimpleActionServer)
+        and releases the arm. Sets result.duration [s] and result.message; a cancelled or
+        failed motion ends the goal (preempted / aborted) and gives None, a finished one is
+        returned for the server to end with its own result."""
+        try:
+            outcome = self.monitor(execution, action.is_preempt_requested, feedback)
+        finally:
+            self.release(execution)
+        result.duration = outcome.elapsed
+        result.message = outcome.message
+        if outcome.status == "preempted":
+            action.set_preempted(result, result.message)
+        elif outcome.status == "aborted":
+            action.set_aborted(result, result.message)
+        else:
+            return outcome
+        return None
 
     def _gap_failure(self, now: float, q_time: float, wrench_gap: float) -> str | None:
         cfg = self.config

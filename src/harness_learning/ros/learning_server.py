@@ -88,18 +88,8 @@ class LearningServer:
             self._server.set_aborted(result, result.message)
             return
         result.bias = convert.array_to_wrench(execution.recorder.bias, "").wrench
-        try:
-            outcome = self._channel.monitor(execution, self._server.is_preempt_requested,
-                                            self._feedback)
-        finally:
-            self._channel.release(execution)
-        result.duration = outcome.elapsed
-        result.message = outcome.message
-        if outcome.status == "preempted":
-            self._server.set_preempted(result, result.message)
-        elif outcome.status == "aborted":
-            self._server.set_aborted(result, result.message)
-        else:
+        outcome = self._channel.run_goal(execution, self._server, self._feedback, result)
+        if outcome is not None:
             self._finish_success(execution, outcome, result)
 
     def _feedback(self, progress: float, force: float) -> None:

@@ -155,18 +155,7 @@ class MoveToServer:
         rospy.loginfo(f"learning_server: transit of {len(transit.plan.times)} points, "
                       f"{transit.plan.duration:.2f} s, planned in "
                       f"{transit.planning_time * 1e3:.1f} ms")
-        try:
-            outcome = channel.monitor(execution, self._action.is_preempt_requested,
-                                      self._feedback)
-        finally:
-            channel.release(execution)
-        result.duration = outcome.elapsed
-        result.message = outcome.message
-        if outcome.status == "preempted":
-            self._action.set_preempted(result, result.message)
-        elif outcome.status == "aborted":
-            self._action.set_aborted(result, result.message)
-        else:
+        if channel.run_goal(execution, self._action, self._feedback, result) is not None:
             result.success = True
             rospy.loginfo(f"learning_server: transit done in {result.duration:.3f} s")
             self._action.set_succeeded(result)
