@@ -291,7 +291,7 @@ def main() -> None:
     ap.add_argument("--summarise", metavar="JSON",
                     help="only print the table and plot the curves of an earlier (partial) run")
     ap.add_argument("--set", nargs="*", default=[], metavar="LEARNER.KEY=VALUE",
-                    help="change a learner's setting, e.g. bo.step=0.015")
+                    help="change a learner's setting, e.g. bo.budget=32")
     ap.add_argument("--json", default="learner_bench.json")
     ap.add_argument("--plot", default="learner_bench.png")
     args = ap.parse_args()
