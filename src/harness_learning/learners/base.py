@@ -192,6 +192,27 @@ class Learner(ABC):
         """Number of results told so far."""
 
 
+class GenerationalLearner(Learner):
+    """A learner that counts its trials (`_trials`) and generations (`_generation`) and keeps
+    the best score of each finished generation (`best_history`): the stop test (budget,
+    saturation) and the counters every kind here shares."""
+
+    _trials: int
+    _generation: int
+    best_history: list[float]
+
+    def stop(self) -> dict[str, Any]:
+        return self._budget_and_saturation(self._trials, self.best_history)
+
+    @property
+    def generation(self) -> int:
+        return self._generation
+
+    @property
+    def trials(self) -> int:
+        return self._trials
+
+
 def rng_state(rng: np.random.Generator) -> dict[str, Any]:
     """JSON-serialisable state of a numpy Generator (its bit generator's state)."""
     return _jsonable(rng.bit_generator.state)

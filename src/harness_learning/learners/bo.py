@@ -48,7 +48,7 @@ import numpy as np
 
 from harness_learning import scoring
 from harness_learning.learners.base import (
-    Learner,
+    GenerationalLearner,
     LearnerResult,
     TrialResult,
     rng_from_state,
@@ -124,7 +124,7 @@ class Runs:
                    None if ws is None else np.asarray(ws, dtype=int))
 
 
-class TrustRegionLearner(Learner):
+class TrustRegionLearner(GenerationalLearner):
     """``TrustRegionLearner(initial_path, config)``; see the module docstring."""
 
     kind = "bo"
@@ -167,9 +167,6 @@ class TrustRegionLearner(Learner):
             if all(self._told):
                 self._end_generation()
 
-    def stop(self) -> dict[str, Any]:
-        return self._budget_and_saturation(self._trials, self.best_history)
-
     @property
     def result(self) -> LearnerResult | None:
         best = self._reported()
@@ -177,14 +174,6 @@ class TrustRegionLearner(Learner):
             return None
         return LearnerResult(best.path, best.mean_score, len(best.scores), best.generation,
                              self._trials)
-
-    @property
-    def generation(self) -> int:
-        return self._generation
-
-    @property
-    def trials(self) -> int:
-        return self._trials
 
     @property
     def records(self) -> list[Runs]:

@@ -30,7 +30,7 @@ import cma
 import numpy as np
 
 from harness_learning import scoring
-from harness_learning.learners.base import Learner, LearnerResult, TrialResult
+from harness_learning.learners.base import GenerationalLearner, LearnerResult, TrialResult
 from harness_learning.learners.box import BoxSpace
 from harness_learning.learners.config import LearnerConfig
 from harness_learning.path import Path
@@ -41,7 +41,7 @@ RESTART_SIGMA_FACTOR = 0.5
 MIN_SIGMA_FRACTION = 1.0 / 16.0
 
 
-class CmaesLearner(Learner):
+class CmaesLearner(GenerationalLearner):
     """``CmaesLearner(initial_path, config)``; population = config.population."""
 
     kind = "cmaes"
@@ -140,22 +140,11 @@ class CmaesLearner(Learner):
         self._generation += 1
         self._new_generation()
 
-    def stop(self) -> dict[str, Any]:
-        return self._budget_and_saturation(self._trials, self.best_history)
-
     @property
     def result(self) -> LearnerResult | None:
         if self._best is None:
             return None
         return LearnerResult(self._best[0], self._best[1], 1, self._best[2], self._trials)
-
-    @property
-    def generation(self) -> int:
-        return self._generation
-
-    @property
-    def trials(self) -> int:
-        return self._trials
 
     def state(self) -> dict[str, Any]:
         return {

@@ -20,7 +20,7 @@ import numpy as np
 
 from harness_learning import scoring
 from harness_learning.learners.base import (
-    Learner,
+    GenerationalLearner,
     LearnerResult,
     TrialResult,
     rng_from_state,
@@ -74,7 +74,7 @@ class Record:
                    None if ws is None else np.asarray(ws, dtype=int))
 
 
-class GeneticLearner(Learner):
+class GeneticLearner(GenerationalLearner):
     """Thesis GA. ``GeneticLearner(initial_path, config)``; see the module docstring."""
 
     kind = "ga"
@@ -114,23 +114,12 @@ class GeneticLearner(Learner):
             if all(r is not None for r in self._results):
                 self._end_generation()
 
-    def stop(self) -> dict[str, Any]:
-        return self._budget_and_saturation(self._trials, self.best_history)
-
     @property
     def result(self) -> LearnerResult | None:
         if self._best is None:
             return None
         return LearnerResult(self._best.path, self._best.mean_score, len(self._best.scores),
                              self._best_generation, self._trials)
-
-    @property
-    def generation(self) -> int:
-        return self._generation
-
-    @property
-    def trials(self) -> int:
-        return self._trials
 
     @property
     def elites(self) -> list[Record]:

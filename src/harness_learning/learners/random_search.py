@@ -15,7 +15,7 @@ import numpy as np
 
 from harness_learning import scoring
 from harness_learning.learners.base import (
-    Learner,
+    GenerationalLearner,
     LearnerResult,
     TrialResult,
     rng_from_state,
@@ -26,7 +26,7 @@ from harness_learning.learners.config import LearnerConfig
 from harness_learning.path import Path
 
 
-class RandomSearchLearner(Learner):
+class RandomSearchLearner(GenerationalLearner):
     """``RandomSearchLearner(initial_path, config)``; population = config.population."""
 
     kind = "random"
@@ -67,22 +67,11 @@ class RandomSearchLearner(Learner):
                 self._generation += 1
                 self._new_generation()
 
-    def stop(self) -> dict[str, Any]:
-        return self._budget_and_saturation(self._trials, self.best_history)
-
     @property
     def result(self) -> LearnerResult | None:
         if self._best is None:
             return None
         return LearnerResult(self._best[0], self._best[1], 1, self._best[2], self._trials)
-
-    @property
-    def generation(self) -> int:
-        return self._generation
-
-    @property
-    def trials(self) -> int:
-        return self._trials
 
     def state(self) -> dict[str, Any]:
         return {
