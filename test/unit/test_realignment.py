@@ -119,7 +119,9 @@ def test_sim_realignment_residual_at_the_clips_is_below_half_a_millimetre() -> N
     k = world.camera_info("wrist")["K"]
     runner.move_free(np.array([config.view.position]), config.view.orientation)
     T_parent = runner.kinematics.forward_link(world.joint_positions, config.hand_eye.parent_link)
-    assert np.allclose(np.asarray(T_parent) @ hand_eye, world.camera_pose("wrist"), atol=1e-9)
+    # The simulated hand is a body driven by the arm through a stiff weld (the friction grasp
+    # needs a moving body): it sits up to ~30 µm and ~30 µrad off the kinematic chain.
+    assert np.allclose(np.asarray(T_parent) @ hand_eye, world.camera_pose("wrist"), atol=1e-4)
 
     def marker_pose() -> np.ndarray:
         poses = []
