@@ -1,6 +1,8 @@
 // Arm collision model: see collision.hpp. The chain comes from kdl_parser; capsules from the
 // URDF collision shapes; exact segment-box distance by minimising the piecewise-quadratic
 // squared distance along the segment; conservative advancement for motions.
+// (About 400 lines on purpose: the model, the exact distance and the motion check share the
+// capsule data and are read together; kinematics_path.cpp already holds the path code.)
 #include "harness_learning/collision.hpp"
 
 #include <urdf/model.h>

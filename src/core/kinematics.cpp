@@ -1,6 +1,8 @@
 // Panda kinematics: see kinematics.hpp. KDL supplies the chain (segments and joint axes); the
 // forward pass, the Jacobian and the Levenberg-Marquardt IK are written here on Eigen so that
 // no solver state is shared between calls.
+// (About 400 lines on purpose: forward pass, Jacobian and IK share the chain data; the
+// Cartesian path planning is in kinematics_path.cpp.)
 #include "harness_learning/kinematics.hpp"
 
 #include <urdf/model.h>
