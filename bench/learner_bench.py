@@ -48,9 +48,9 @@ from harness_learning.learners import (
     make_learner,
 )
 from harness_learning.learners.box import BoxSpace
-from harness_learning.offline.pool import WorkerPool
 from harness_learning.path import Path
 from harness_learning.sim import World, load_board_config
+from harness_learning.sim.offline.pool import WorkerPool
 from harness_learning.sim.runner import PACKAGE_ROOT, Runner
 
 #: The learners compared, with the settings each is run with (the rest: config/learner.yaml).
@@ -318,7 +318,7 @@ def main() -> None:
     jobs = [{"task": t, "initial": i, "seed": s, "score_kind": base["score_kind"]}
             for s in args.seeds for t in args.tasks for i in args.initial]
     t0 = time.perf_counter()
-    # harness_learning.offline's pool (spawned workers given the devel space's package, each
+    # harness_learning.sim.offline's pool (spawned workers given the devel space's package, each
     # building its own world; a worker that dies costs its job only, run again in a new one)
     with WorkerPool(min(args.workers, len(jobs))) as pool:
         starts = pool.map(initial_path, jobs)

@@ -1,7 +1,7 @@
 """Offline learning (issue 15): wall time per generation for 1 and 2 workers, and warm/cold.
 
 speed: the same learner (same seed: the same candidates) learns the same task for
-``--generations`` generations once with 1 worker and once with 2 (harness_learning.offline:
+``--generations`` generations once with 1 worker and once with 2 (harness_learning.sim.offline:
 LearningLoop.step_batch on a WorldCell); the wall time of every generation's step_batch is
 measured after the workers have set up, and printed side by side with the load average
 (1 min) before and after, and the ratio 2 workers / 1 worker. The trials of both must be
@@ -40,17 +40,17 @@ import numpy as np
 from harness_learning.learners import TrialResult, load_learner_config
 from harness_learning.learning_loop import LearningLoop, start_learner, trial_result
 from harness_learning.memory import RunMemory
-from harness_learning.offline import learn
-from harness_learning.offline.board_overrides import PERTURBED_BOARD
-from harness_learning.offline.pool import WorkerPool
-from harness_learning.offline.world_cell import (
+from harness_learning.path import load_task
+from harness_learning.sim.offline import learn
+from harness_learning.sim.offline.board_overrides import PERTURBED_BOARD
+from harness_learning.sim.offline.pool import WorkerPool
+from harness_learning.sim.offline.world_cell import (
     TrialJob,
     WorldCell,
     WorldSpec,
     setup_worker,
     world_trial,
 )
-from harness_learning.path import load_task
 
 CONFIG = learn.CONFIG
 

@@ -81,7 +81,7 @@ class Cell(Protocol):
 
 
 class BatchCell(Cell, Protocol):
-    """A cell that performs several trials at once (harness_learning.offline: worker
+    """A cell that performs several trials at once (harness_learning.sim.offline: worker
     processes, each with its own world in the task's start state)."""
 
     def perform_batch(self, paths: Sequence[Path], first_index: int) -> list[TrialOutcome]:

@@ -3,8 +3,9 @@
 1. No import cycle among the package's modules — neither through module-level imports nor
    closed by a function-local import (a local import used to break a cycle is still one).
 2. Only harness_learning.ros imports rospy or ROS packages (messages included); the method
-   (everything outside ros/, sim/ and offline/) imports neither harness_learning.sim nor .ros
-   nor .offline; offline/ (the loop on the simulator without ROS) may import sim/, not ros/.
+   (everything outside ros/ and sim/) imports neither harness_learning.sim nor .ros;
+   sim/offline/ (the loop on the simulator without ROS) may import sim/, not ros/; the rest of
+   sim/ imports neither ros/ nor sim/offline/.
 3. The C++ core (src/core/) includes no ROS header.
 4. Every public class and function name is defined in one module only (so an import names
    one thing); the allow-list is short and says why.
@@ -145,9 +146,14 @@ def is_ros(target: str) -> bool:
             or any(target == g or target.startswith(g + ".") for g in GENERATED))
 
 
+OFFLINE = "harness_learning.sim.offline"
+
+
 def _layer(module: str) -> str:
+    if module == OFFLINE or module.startswith(OFFLINE + "."):
+        return "offline"
     parts = module.split(".")
-    return parts[1] if len(parts) >= 2 and parts[1] in ("ros", "sim", "offline") else "method"
+    return parts[1] if len(parts) >= 2 and parts[1] in ("ros", "sim") else "method"
 
 
 def _within(*packages: str):
@@ -161,10 +167,9 @@ def rule_breaks(package: Path = PACKAGE) -> list[str]:
         layer = _layer(imp.source)
         targets = [imp.module] + [f"{imp.module}.{n}" for n in imp.names]
         rules = [(layer != "ros", is_ros, "ROS outside harness_learning.ros"),
-                 (layer == "method", _within("harness_learning.sim", "harness_learning.ros",
-                                             "harness_learning.offline"),
+                 (layer == "method", _within("harness_learning.sim", "harness_learning.ros"),
                   "the method imports the simulator or the ROS layer"),
-                 (layer == "sim", _within("harness_learning.ros", "harness_learning.offline"),
+                 (layer == "sim", _within("harness_learning.ros", OFFLINE),
                   "the simulator imports the ROS layer"),
                  (layer == "offline", _within("harness_learning.ros"),
                   "the offline adapter imports the ROS layer")]
@@ -239,9 +244,9 @@ def test_the_rules_see_what_they_must(tmp_path: Path) -> None:
         "sim/__init__.py": "",
         "sim/world.py": "from ..d import g\nfrom harness_learning import ros\n",
         "e.py": "from harness_learning.msg import Path\n",
-        "f.py": "from harness_learning.offline import run\n",
-        "offline/__init__.py": "",
-        "offline/run.py": "import rospy\nfrom harness_learning.sim import world\n"
+        "f.py": "from harness_learning.sim.offline import run\n",
+        "sim/offline/__init__.py": "",
+        "sim/offline/run.py": "import rospy\nfrom harness_learning.sim import world\n"
                           "from harness_learning.ros import node\n",
     }.items():
         (pkg / sub).parent.mkdir(parents=True, exist_ok=True)
@@ -254,10 +259,10 @@ def test_the_rules_see_what_they_must(tmp_path: Path) -> None:
         "or the ROS layer)",
         "harness_learning.d:2 imports geometry_msgs.msg (ROS outside harness_learning.ros)",
         "harness_learning.e:1 imports harness_learning.msg (ROS outside harness_learning.ros)",
-        "harness_learning.f:1 imports harness_learning.offline (the method imports the "
+        "harness_learning.f:1 imports harness_learning.sim.offline (the method imports the "
         "simulator or the ROS layer)",
-        "harness_learning.offline.run:1 imports rospy (ROS outside harness_learning.ros)",
-        "harness_learning.offline.run:3 imports harness_learning.ros (the offline adapter "
+        "harness_learning.sim.offline.run:1 imports rospy (ROS outside harness_learning.ros)",
+        "harness_learning.sim.offline.run:3 imports harness_learning.ros (the offline adapter "
         "imports the ROS layer)",
         "harness_learning.sim.world:2 imports harness_learning.ros (the simulator imports the "
         "ROS layer)",

@@ -15,16 +15,16 @@ import pytest
 
 from harness_learning import report
 from harness_learning.memory import RunMemory
-from harness_learning.offline.learn import CONFIG, main
-from harness_learning.offline.pool import WorkerPool
-from harness_learning.offline.world_cell import (
+from harness_learning.path import load_task
+from harness_learning.sim.offline.learn import CONFIG, main
+from harness_learning.sim.offline.pool import WorkerPool
+from harness_learning.sim.offline.world_cell import (
     TrialJob,
     WorldSpec,
     setup_worker,
     trial_noise_seed,
     world_trial,
 )
-from harness_learning.path import load_task
 
 # The shortest task, a generation of two candidates: four trials are two generations.
 ARGS = ["--task", "spc1", "--seed", "3", "--population", "2", "--elite", "1", "--learner", "ga",

@@ -11,15 +11,15 @@ from pathlib import Path as FsPath
 import numpy as np
 import pytest
 
-from harness_learning.offline.learn import CONFIG, main
-from harness_learning.offline.world_cell import (
+from harness_learning.path import load_task
+from harness_learning.sim.offline.learn import CONFIG, main
+from harness_learning.sim.offline.world_cell import (
     TrialJob,
     WorldSpec,
     setup_worker,
     trial_noise_seed,
     world_trial,
 )
-from harness_learning.path import load_task
 
 ray = pytest.importorskip("ray")
 
@@ -50,7 +50,7 @@ def test_ray_backend_makes_the_process_workers_trials(tmp_path: FsPath, local_ra
 
 
 def test_a_killed_ray_actor_costs_its_trial_only(local_ray) -> None:
-    from harness_learning.offline.ray_pool import RayPool
+    from harness_learning.sim.offline.ray_pool import RayPool
 
     spec = WorldSpec(board_file=str(CONFIG / "board.yaml"), task="spc1")
     positions = load_task(CONFIG / "tasks" / "spc1.yaml").initial_path.positions

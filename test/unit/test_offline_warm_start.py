@@ -17,9 +17,9 @@ from harness_learning.learners import LearnerConfig
 from harness_learning.learners.box import BoxSpace
 from harness_learning.learning_loop import LearningLoop, TrialOutcome, start_learner
 from harness_learning.memory import RunMemory
-from harness_learning.offline.board_overrides import PERTURBED_BOARD, apply_overrides
-from harness_learning.offline.learn import CONFIG
 from harness_learning.path import Path, load_task, save_task
+from harness_learning.sim.offline.board_overrides import PERTURBED_BOARD, apply_overrides
+from harness_learning.sim.offline.learn import CONFIG
 from harness_learning.warm_start import load_warm_start, start_warm_learner
 
 TASK = load_task(CONFIG / "tasks" / "spc1.yaml")

@@ -19,6 +19,7 @@ start state and runs the trial again (at most ``max_retries`` times); otherwise 
 from __future__ import annotations
 
 import os
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from pathlib import Path as FsPath
 from typing import Any, TypeVar
@@ -117,7 +118,7 @@ class MoveToTransit(StraightTransit):
         return self.arm.move_to(MoveToGoal(pose=pose))
 
 
-class RosCell:
+class RosCell(ABC):
     """What the simulation and the robot cells share (see the module docstring).
     `recorder`: a harness_learning.ros.trial_bag.TrialBagRecorder or None."""
 
@@ -163,16 +164,16 @@ class RosCell:
 
     # --- the choreography ----------------------------------------------------------------
 
+    @abstractmethod
     def restore(self, released_at: np.ndarray | None) -> None:
         """Back to the start with the bundle grasped; `released_at` [m]: where the fingers
         let it go (None: still grasped)."""
-        raise NotImplementedError
 
     def _services(self) -> list[rospy.ServiceProxy]:
         proxies = [self._get_mask, self._release, self._grasp]
         return proxies + ([self._realign] if self.params.realign else [])
 
-    def _before_realign(self) -> None:
+    def _before_realign(self) -> None:  # noqa: B027 (a hook: the robot cell needs nothing)
         """What the marker-view move needs first (the simulation's start state, released)."""
 
     def _despite_lost_server(self, what: str, step: Callable[[], T],

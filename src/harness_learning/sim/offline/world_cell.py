@@ -28,8 +28,8 @@ import numpy as np
 import yaml
 
 from harness_learning.learning_loop import TrialOutcome
-from harness_learning.offline.board_overrides import apply_overrides
 from harness_learning.path import Path
+from harness_learning.sim.offline.board_overrides import apply_overrides
 
 SETTLE_TIME = 0.3  # [s] of simulated time after the release, before the clip is checked
 NOISE_SEED_STRIDE = 1_000_000  # trial noise seeds of run seed s: s·stride + k
@@ -43,7 +43,7 @@ def trial_noise_seed(run_seed: int, trial_index: int) -> int:
 @dataclass(frozen=True)
 class WorldSpec:
     """What every worker builds: board_file (board.yaml) changed by board_overrides (see
-    harness_learning.offline.board_overrides), the task (a name in tasks_dir or a .yaml path),
+    harness_learning.sim.offline.board_overrides), the task (a name in tasks_dir or a .yaml path),
     the sensor noise on or off, world_seed (the world's own noise stream while the start
     states are built)."""
 

@@ -8,7 +8,7 @@ a new worker is started and the job is run again in it; a job that kills ``max_d
 workers in a row raises :class:`WorkerDiedError`. An exception raised by ``fn`` is not a death:
 it ends the map with :class:`WorkerError` carrying the worker's traceback.
 
-The Ray variant (``--backend ray``) is :class:`harness_learning.offline.ray_pool.RayPool`, with
+The Ray variant (``--backend ray``) is :class:`harness_learning.sim.offline.ray_pool.RayPool`, with
 the same ``map``.
 """
 

@@ -14,7 +14,7 @@ from collections import deque
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
-from harness_learning.offline.pool import MAX_DEATHS, WorkerDiedError, WorkerError
+from harness_learning.sim.offline.pool import MAX_DEATHS, WorkerDiedError, WorkerError
 
 OBJECT_STORE_BYTES = 100 * 1024 * 1024  # a local Ray's object store (results are small)
 

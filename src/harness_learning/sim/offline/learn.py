@@ -6,7 +6,7 @@
 
 The same learner (config/learner.yaml), score, memory and report as the supervisor
 (harness_learning.learning_loop): each generation's open candidates (the learner's ask) are
-performed at once by a :class:`~harness_learning.offline.world_cell.WorldCell` in N worker
+performed at once by a :class:`~harness_learning.sim.offline.world_cell.WorldCell` in N worker
 processes (or Ray actors), each with its own world in the task's start state, and remembered
 in the learner's order. The run directory has learn.launch's format (task.yaml, trials.jsonl,
 checkpoint.json, best_path.yaml, the report), so ``rosrun harness_learning report DIR`` and
@@ -30,8 +30,8 @@ from harness_learning import path as hl_path
 from harness_learning.learners import load_learner_config
 from harness_learning.learning_loop import LearningLoop, Trial, start_learner
 from harness_learning.memory import RunMemory
-from harness_learning.offline.pool import WorkerPool
-from harness_learning.offline.world_cell import WorldCell, WorldSpec, setup_worker
+from harness_learning.sim.offline.pool import WorkerPool
+from harness_learning.sim.offline.world_cell import WorldCell, WorldSpec, setup_worker
 from harness_learning.trial_log import (
     TrialClock,
     best_score,
@@ -41,7 +41,7 @@ from harness_learning.trial_log import (
 )
 from harness_learning.warm_start import load_warm_start, start_warm_learner
 
-PACKAGE_ROOT = FsPath(__file__).resolve().parents[3]
+PACKAGE_ROOT = FsPath(__file__).resolve().parents[4]
 CONFIG = PACKAGE_ROOT / "config"
 
 
@@ -61,7 +61,7 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--learner-config", default=str(CONFIG / "learner.yaml"))
     ap.add_argument("--board", default=str(CONFIG / "board.yaml"))
     ap.add_argument("--board-override", action="append", default=[], metavar="KEY*=F|KEY=V",
-                    help="change board.yaml (harness_learning.offline.board_overrides), "
+                    help="change board.yaml (harness_learning.sim.offline.board_overrides), "
                     "repeatable")
     ap.add_argument("--tasks-dir", default=str(CONFIG / "tasks"))
     ap.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
@@ -81,7 +81,7 @@ def parser() -> argparse.ArgumentParser:
 def make_pool(backend: str, workers: int, spec: WorldSpec, ray_address: str = "") -> Any:
     """The workers: processes (WorkerPool) or Ray actors (RayPool), each set up with spec."""
     if backend == "ray":
-        from harness_learning.offline.ray_pool import RayPool
+        from harness_learning.sim.offline.ray_pool import RayPool
 
         return RayPool(workers, setup_worker, (spec,), address=ray_address or None)
     return WorkerPool(workers, setup_worker, (spec,))
