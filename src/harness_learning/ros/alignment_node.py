@@ -140,11 +140,20 @@ class AlignmentNode:
         if not self._execute.wait_for_server(rospy.Duration(10.0)):
             raise AlignmentError(f"ExecutePath server {self._execute.action_client.ns} is not "
                                  "available")
-        self._execute.send_goal(ExecutePathGoal(path=convert.tool_path_to_msg(request)))
-        if not self._execute.wait_for_result(rospy.Duration(60.0)):
-            self._execute.cancel_goal()
-            raise AlignmentError("the move to the marker-view pose timed out (60 s)")
-        result = self._execute.get_result()
+        for attempt in range(2):
+            self._execute.send_goal(ExecutePathGoal(path=convert.tool_path_to_msg(request)))
+            if not self._execute.wait_for_result(rospy.Duration(60.0)):
+                self._execute.cancel_goal()
+                raise AlignmentError("the move to the marker-view pose timed out (60 s)")
+            result = self._execute.get_result()
+            # The arm was still moving (e.g. settling after the fingers opened) when the
+            # server planned: its first point is refused; plan once more from where it is.
+            if (attempt == 0 and result is not None and not result.success
+                    and "max_start_distance" in result.message):
+                rospy.logwarn("alignment_node: %s; planning the view move again", result.message)
+                rospy.sleep(0.5)
+                continue
+            break
         if result is None or not result.success:
             why = "no result" if result is None else result.message
             raise AlignmentError(f"the move to the marker-view pose failed: {why}"
