@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from harness_learning.learners import load_learner_config
 from harness_learning.ros.launcher import exit_status, node_name, parse_args
 from harness_learning.ros.supervisor_params import SupervisorParams
 
@@ -21,6 +22,8 @@ REQUIRED = {"task_file": "t.yaml", "run_dir": "/tmp/x", "learner_config": "l.yam
     ("server_wait", -1.0, r"~server_wait must be in \[0.0, 3600.0\], got -1.0"),
     ("heartbeat_timeout", 0.1, r"~heartbeat_timeout must be in \[0.5, 600.0\]"),
     ("task_file", "", "~task_file must be set"),
+    ("learner", "foo", "~learner must be one of ga, cmaes, bo, random or empty .*, got 'foo'"),
+    ("learner", 3, "~learner must be str, got 3"),
 ])
 def test_a_bad_parameter_is_named_with_its_value(name, value, message):
     with pytest.raises(ValueError, match=message):
@@ -37,6 +40,19 @@ def test_defaults_and_ints_for_floats():
     params = SupervisorParams(**REQUIRED, server_wait=30, lift=0)
     assert not params.record and params.heartbeat_timeout == 5.0 and params.server_wait == 30
     assert "/camera_node/mask" in params.bag_topics
+
+
+def test_the_learner_overrides_replace_the_config_only_where_set():
+    """learn.launch's learner:=, population:=, elite:=, seed:= as the supervisor loads the
+    learner config with them (Supervisor._learner_config)."""
+    config = "config/learner.yaml"
+    default = load_learner_config(config)
+    params = SupervisorParams(**REQUIRED)
+    assert load_learner_config(config, **params.learner_overrides()) == default
+    bo = SupervisorParams(**REQUIRED, learner="bo", population=4, elite=2, seed=3)
+    loaded = load_learner_config(config, **bo.learner_overrides())
+    assert (loaded.kind, loaded.population, loaded.elite, loaded.seed) == ("bo", 4, 2, 3)
+    assert loaded.batch == default.batch
 
 
 def test_node_names_of_roslaunch_processes():

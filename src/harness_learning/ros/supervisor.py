@@ -102,8 +102,7 @@ class Supervisor:
 
     def _learner_config(self):
         p = self.params
-        return load_learner_config(p.learner_config, seed=None if p.seed < 0 else p.seed,
-                                   population=p.population or None, elite=p.elite or None)
+        return load_learner_config(p.learner_config, **p.learner_overrides())
 
     def publish_markers(self) -> None:
         explored = [r.path.positions for r in self.loop.records]

@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import typing
 from dataclasses import dataclass, fields
+from typing import Any
 
 import rospy
 
+from harness_learning.learners.config import LEARNER_KINDS
 from harness_learning.quoting import quote_repr
 
 BAG_TOPICS = ("/ft_sensor/wrench", "/contact_force", "/joint_states", "/camera_node/mask")
@@ -20,7 +22,8 @@ class SupervisorParams:
     """task_file: config/tasks/<task>.yaml; run_dir: the run directory; learner_config:
     config/learner.yaml; camera_config: config/camera.yaml (clip regions);
     budget: trial budget (0: the learner config's, or on resume the run's); seed, population,
-    elite: learner overrides for a fresh run (-1 / 0: the config's); resume: continue the run
+    elite, learner (the kind: ga, cmaes, bo or random): learner overrides for a fresh run
+    (-1 / 0 / "": the config's; learner_overrides()); resume: continue the run
     in run_dir; warm_start: a run directory of the same task (e.g. learn_offline's) whose best
     path and final search step × warm_start_factor a new run starts from ("" : none; ignored
     on resume; harness_learning.warm_start); sim: the simulation cell (restore by
@@ -53,6 +56,7 @@ class SupervisorParams:
     seed: int = -1
     population: int = 0
     elite: int = 0
+    learner: str = ""
     resume: bool = False
     warm_start: str = ""
     warm_start_factor: float = 1.0
@@ -95,6 +99,10 @@ class SupervisorParams:
             if getattr(self, name) < low:
                 raise ValueError(f"supervisor parameter ~{name} must be an integer >= {low}, "
                                  f"got {getattr(self, name)!r}")
+        if self.learner and self.learner not in LEARNER_KINDS:
+            raise ValueError(f"supervisor parameter ~learner must be one of "
+                             f"{', '.join(LEARNER_KINDS)} or empty (the learner config's kind), "
+                             f"got {quote_repr(self.learner)}")
         if self.realign and not self.alignment_record:
             raise ValueError("supervisor parameter ~alignment_record must be set when ~realign")
         for name, low, high in (("lift", 0.0, 0.3), ("picture_lift", 0.0, 0.3),
@@ -109,6 +117,13 @@ class SupervisorParams:
             if not low <= v <= high:
                 raise ValueError(f"supervisor parameter ~{name} must be in [{low}, {high}], "
                                  f"got {v!r}")
+
+    def learner_overrides(self) -> dict[str, Any]:
+        """The keyword overrides of ``load_learner_config`` for a fresh run: seed, population,
+        elite and kind, None where the learner config's value stays."""
+        return {"seed": None if self.seed < 0 else self.seed,
+                "population": self.population or None, "elite": self.elite or None,
+                "kind": self.learner or None}
 
     def _check_types(self) -> None:
         for name, kind in typing.get_type_hints(type(self)).items():
