@@ -3,14 +3,17 @@
 ``load_warm_start(source_dir, task, factor)`` reads the source run directory (the format of
 harness_learning.memory: task.yaml, checkpoint.json, trials.jsonl): its learner is restored
 exactly as a resume would, and its best path (the learner's result) becomes the new run's
-initial path. Where the source learner has an adaptive search step — CMA-ES's σ, the trust
-region's half-side of the BO learner — its final value, converted to metres (box units ×
-the mean box half-side) and multiplied by ``factor``, becomes the new learner's: ``step``
-(the CMA-ES's initial σ, the GA's mutation size) or, for a BO target, ``trust_region`` (the
-share of a box, at most 1); the GA and random search have none and keep the config's. The
-search boxes stay the task's (a path's waypoints carry their box centres). The learned model
-itself (CMA-ES's covariance, the GP's observations) is not carried over: the new board's
-scores are new.
+initial path. The source's best distinct paths (``paths``: the best path first, then every
+other path whose runs all succeeded, by mean score over its runs in trials.jsonl) start a GA
+target's first generation: its ``elite`` (learner.yaml) best are re-executed on the new board
+and bred from, instead of the best path alone (the GA's elites, with new scores). Where the
+source learner has an adaptive search step — CMA-ES's σ, the trust region's half-side of the
+BO learner — its final value, converted to metres (box units × the mean box half-side) and
+multiplied by ``factor``, becomes the new learner's: ``step`` (the CMA-ES's initial σ, the
+GA's mutation size) or, for a BO target, ``trust_region`` (the share of a box, at most 1);
+the GA and random search have none and keep the config's. The search boxes stay the task's
+(a path's waypoints carry their box centres). The learned model itself (CMA-ES's covariance,
+the GP's observations, any scores) is not carried over: the new board's scores are new.
 
 A source run of another task, or of a path of another shape (number of points, which points
 are mutable, their boxes, the frame), is refused with what differs.
@@ -19,6 +22,7 @@ are mutable, their boxes, the frame), is refused with what differs.
 from __future__ import annotations
 
 import base64
+import json
 import pickle
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
@@ -27,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from harness_learning.learners import from_state, make_learner
+from harness_learning.learners import GeneticLearner, from_state, make_learner
 from harness_learning.learners.base import Learner
 from harness_learning.learners.box import BoxSpace
 from harness_learning.learners.config import LearnerConfig
@@ -40,7 +44,8 @@ class WarmStart:
     """source: the run directory read; path: its best path (the new initial path);
     mean_score: that path's mean score there; source_kind: the source learner's kind;
     source_step [m]: its final adaptive step (None: it has none); factor: the scale applied;
-    trials: how many trials the source run made."""
+    trials: how many trials the source run made; paths: its best distinct successful paths,
+    `path` first (see the module docstring)."""
 
     source: str
     path: Path
@@ -49,6 +54,7 @@ class WarmStart:
     source_step: float | None
     factor: float
     trials: int
+    paths: tuple[Path, ...] = ()
 
     @property
     def step(self) -> float | None:
@@ -71,7 +77,8 @@ class WarmStart:
                 f"step {self.step * 1e3:.2f} mm ({self.source_kind}'s final "
                 f"{self.source_step * 1e3:.2f} mm × {self.factor:g})")
         return (f"warm start from {self.source} ({self.trials} trials, {self.source_kind}): "
-                f"its best path (mean score {self.mean_score:.1f}), {step}")
+                f"its best path (mean score {self.mean_score:.1f}), {step}; "
+                f"{len(self.paths)} successful paths ranked for a GA's first generation")
 
 
 def path_shape_differences(source: Path, target: Path) -> list[str]:
@@ -130,7 +137,20 @@ def load_warm_start(source_dir: str | FsPath, task: Task, factor: float = 1.0) -
         raise ValueError(f"warm start: {source_dir} has no successful path yet")
     return WarmStart(str(source_dir), best.path, best.mean_score, learner.kind,
                      adaptive_step(learner.state(), source_task.initial_path), float(factor),
-                     learner.trials)
+                     learner.trials, ranked_paths(memory, best.path))
+
+
+def ranked_paths(memory: RunMemory, best: Path) -> tuple[Path, ...]:
+    """`best`, then the other distinct paths of the run in `memory` whose runs all succeeded,
+    by mean score over their runs (best first; a tie keeps the order first run)."""
+    runs: dict[str, tuple[Path, list[float], bool]] = {}
+    for trial in memory.read_trials():
+        key = json.dumps(trial.result.path.to_dict(), sort_keys=True)
+        path, scores, all_ok = runs.get(key, (trial.result.path, [], True))
+        runs[key] = (path, [*scores, trial.result.score], all_ok and trial.result.ok)
+    ranked = sorted(((path, float(np.mean(scores))) for path, scores, all_ok in runs.values()
+                     if all_ok), key=lambda item: -item[1])  # stable: ties in run order
+    return (best, *(path for path, _ in ranked if path != best))
 
 
 def _no_checkpoint(source_dir: str | FsPath) -> Learner:
@@ -140,7 +160,11 @@ def _no_checkpoint(source_dir: str | FsPath) -> Learner:
 def start_warm_learner(memory: RunMemory, task: Task, config: LearnerConfig,
                        warm: WarmStart, budget: int = 0) -> Learner:
     """A new run in `memory` (which must hold no progress) whose learner starts from `warm`:
-    its initial path and step; `budget` > 0 replaces the config's."""
+    its initial path and step, for the GA also its first generation from ``warm.paths``;
+    `budget` > 0 replaces the config's."""
     memory.start(task)
     config = warm.config(config)
-    return make_learner(warm.path, replace(config, budget=budget) if budget else config)
+    config = replace(config, budget=budget) if budget else config
+    if config.kind == GeneticLearner.kind:
+        return GeneticLearner(warm.path, config, start_paths=warm.paths or (warm.path,))
+    return make_learner(warm.path, config)

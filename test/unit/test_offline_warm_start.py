@@ -84,6 +84,54 @@ def test_warm_start_takes_the_best_path_and_the_scaled_step(tmp_path: FsPath, ki
         assert np.linalg.norm(z_first - z_best) < np.linalg.norm(z_first - z_task)
 
 
+class FailBeyond(ForceByDistance):
+    """ForceByDistance, but a path farther than `limit` [m] from the target is not inserted."""
+
+    def __init__(self, target: np.ndarray, limit: float) -> None:
+        super().__init__(target)
+        self.limit = limit
+
+    def perform(self, path: Path, trial_index: int) -> TrialOutcome:
+        if float(np.linalg.norm(path.positions - self.target)) > self.limit:
+            return TrialOutcome(success=True, insertion=False, message="not inserted")
+        return super().perform(path, trial_index)
+
+
+def test_warm_start_ranks_the_source_paths_and_seeds_the_ga_generation(tmp_path: FsPath) -> None:
+    """warm.paths: the best path first, then the other paths whose runs all succeeded, by mean
+    score over their runs; a GA target's first generation re-executes its `elite` best of them
+    and breeds only from them; its state keeps them (a resume asks the same)."""
+    memory = RunMemory(tmp_path / "sim")
+    config = LearnerConfig(kind="ga", population=4, elite=2, step=0.02, budget=16, seed=3)
+    learner = start_learner(memory, TASK, config, resume=False)
+    space = BoxSpace(TASK.initial_path)
+    target = space.path(np.full(space.dim, 0.3)).positions
+    start = float(np.linalg.norm(TASK.initial_path.positions - target))
+    LearningLoop(learner, FailBeyond(target, 1.05 * start), memory, TASK).run()
+    trials = memory.read_trials()
+    assert any(not t.result.ok for t in trials) and any(t.result.ok for t in trials)
+    warm = load_warm_start(tmp_path / "sim", TASK)
+    assert warm.paths[0] == learner.result.path == warm.path
+    runs: dict[str, list] = {}
+    for t in trials:
+        runs.setdefault(str(t.result.path.to_dict()), []).append(t.result)
+    means = {k: np.mean([r.score for r in rs]) for k, rs in runs.items()
+             if all(r.ok for r in rs)}
+    assert len(warm.paths) == len(means)  # every path that never failed, no other
+    ranked = [means[str(p.to_dict())] for p in warm.paths[1:]]
+    assert ranked == sorted(ranked, reverse=True)
+    target_config = replace(config, population=6, elite=3, seed=5)
+    ga = start_warm_learner(RunMemory(tmp_path / "robot"), TASK, target_config, warm)
+    first = ga.ask()
+    assert first[:3] == list(warm.paths[:3]) and len(first) == 6
+    for child in first[3:]:  # each child moves one point of one of the three parents
+        assert min(int(np.sum(np.any(child.positions != p.positions, axis=1)))
+                   for p in warm.paths[:3]) == 1
+    assert type(ga).from_state(ga.state()).ask() == first
+    cold = start_learner(RunMemory(tmp_path / "cold"), TASK, target_config, resume=False)
+    assert cold.ask()[0] == TASK.initial_path  # without a warm start: the task's path
+
+
 def test_warm_start_refuses_another_task_or_path_shape(tmp_path: FsPath) -> None:
     _source_run(tmp_path / "sim", "cmaes", trials=4)
     other = load_task(CONFIG / "tasks" / "tpc1.yaml")

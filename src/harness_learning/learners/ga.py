@@ -6,7 +6,10 @@ score is the mean over all its runs) followed by children. A child is a copy of 
 probabilities P_i of the parent's force penalties (DESIGN §9), and moved by a step drawn
 uniformly in [−step, step] [m] on each axis, clipped to the waypoint's box. A path with a
 failed run (motion failed, or no insertion) is never an elite nor a parent. The first
-generation is the initial path and children of it drawn with uniform P (no forces yet).
+generation is the initial path and children of it drawn with uniform P (no forces yet); a
+warm start (harness_learning.warm_start) gives ``start_paths`` instead: the first generation
+re-executes them (at most ``elite``, its scores are new) and breeds from them in turn, as
+from elites without forces yet. While no path has succeeded the start paths are the parents.
 All randomness comes from one numpy Generator seeded from the config, saved in the state.
 """
 
@@ -80,11 +83,14 @@ class GeneticLearner(GenerationalLearner):
     kind = "ga"
 
     def __init__(self, initial_path: Path, config: LearnerConfig | None = None,
-                 *, _restore: Mapping[str, Any] | None = None) -> None:
+                 *, start_paths: Sequence[Path] = (),
+                 _restore: Mapping[str, Any] | None = None) -> None:
         self.config = config or LearnerConfig()
         if not initial_path.mutable_indices:
             raise ValueError(f"path {initial_path.name!r} has no mutable waypoint to learn")
         self.initial_path = initial_path
+        # The first generation's parents (a warm start's best paths; else the initial path).
+        self._start_paths = list(start_paths)[: self.config.elite] or [initial_path]
         self.rng = np.random.default_rng(self.config.seed)
         self._generation = 0
         self._trials = 0
@@ -150,8 +156,8 @@ class GeneticLearner(GenerationalLearner):
         self._new_generation()
 
     def _new_generation(self) -> None:
-        parents = self._elites or [Record(self.initial_path)]
-        keep = [r.path for r in self._elites] if self._elites else [self.initial_path]
+        parents = self._elites or [Record(p) for p in self._start_paths]
+        keep = [r.path for r in parents]
         children = [self.make_child(parents[k % len(parents)])
                     for k in range(self.config.population - len(keep))]
         self._candidates = keep + children
@@ -181,6 +187,7 @@ class GeneticLearner(GenerationalLearner):
             "kind": self.kind,
             "config": self.config.to_dict(),
             "initial_path": self.initial_path.to_dict(),
+            "start_paths": [p.to_dict() for p in self._start_paths],
             "rng": rng_state(self.rng),
             "generation": self._generation,
             "trials": self._trials,
@@ -209,6 +216,8 @@ class GeneticLearner(GenerationalLearner):
 
     def _load(self, s: Mapping[str, Any]) -> None:
         records = [Record.from_dict(d) for d in s["records"]]
+        if "start_paths" in s:  # older checkpoints: the initial path
+            self._start_paths = [Path.from_dict(d) for d in s["start_paths"]]
         self.rng = rng_from_state(s["rng"])
         self._generation = int(s["generation"])
         self._trials = int(s["trials"])
