@@ -5,7 +5,18 @@
      checking every insertion so far) and the harness report run_dir/report.md. sim:=true brings
      up launch/sim.launch; sim:=false needs launch/robot.launch running. resume:=true continues
      a stopped or crashed harness: finished sub-paths are skipped, the one in progress resumes
-     from its checkpoint. -->
+     from its checkpoint.
+     On the robot (sim:=false) each sub-path's start is reached by moves from the state the
+     last learning left (its learned path executed; a new cable: release, grasp at its start).
+     A new harness starts from the harness start the operator prepared (nothing routed, the
+     fingers closed on the first cable at its first sub-path's start). When the board's state
+     is not known (resume:=true; the final run, which starts from the harness start with
+     nothing routed) nothing moves: the harness supervisor logs, cable by cable, what must be
+     routed and where the fingers must hold, and waits for the operator's
+       rosservice call /harness_supervisor/start_ready
+     (std_srvs/Trigger). rviz:=true opens rviz/harness.rviz: the board, the robot and
+     /harness/harness_paths (every sub-path's initial path red, its learned path green once
+     learned, the one being learned highlighted; in the final run the cable being routed). -->
 <launch>
   <arg name="sim" default="true" doc="true: in the MuJoCo simulation (launch/sim.launch); false: on the robot stack"/>
   <arg name="run_dir" default="$(find harness_learning)/runs/harness" doc="harness directory: harness_state.json, one run directory per sub-path, final/final.jsonl, report.md"/>
@@ -19,13 +30,13 @@
   <arg name="population" default="0" doc="paths per generation; 0: the learner config's"/>
   <arg name="elite" default="0" doc="best paths re-executed each generation; 0: the learner config's"/>
   <arg name="camera_config" default="$(find harness_learning)/config/camera.yaml" doc="camera parameters and clip regions"/>
-  <arg name="rviz" default="false" doc="open rviz with /harness/paths (the sub-path being learned)"/>
+  <arg name="rviz" default="false" doc="open rviz (rviz/harness.rviz) with the robot, the board and /harness/harness_paths: every sub-path's initial (red) and learned (green) path, the one being learned highlighted"/>
   <arg name="grasp_service" default="/gripper_adapter/grasp" doc="robot: std_srvs/Trigger closing the fingers"/>
   <arg name="release_service" default="/gripper_adapter/release" doc="robot: std_srvs/Trigger opening the fingers"/>
 
   <include if="$(arg sim)" file="$(find harness_learning)/launch/sim.launch">
     <arg name="task" value="$(arg first_task)"/>
-    <arg name="rviz" value="$(arg rviz)"/>
+    <arg name="rviz" value="false"/>
     <arg name="seed" value="$(arg seed)"/>
     <arg name="respawn_server" value="true"/>
   </include>
@@ -52,4 +63,14 @@
     <param unless="$(arg sim)" name="grasp_service" value="$(arg grasp_service)"/>
     <param unless="$(arg sim)" name="release_service" value="$(arg release_service)"/>
   </node>
+
+  <!-- The board for rviz on the robot (sim.launch brings its own, with the cables). -->
+  <group unless="$(arg sim)">
+    <node if="$(arg rviz)" pkg="harness_learning" type="board_markers" name="board_markers">
+      <param name="cables_topic" value=""/>
+    </node>
+  </group>
+
+  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz"
+        args="-d $(find harness_learning)/rviz/harness.rviz"/>
 </launch>

@@ -17,8 +17,23 @@ executed; a sub-path 2 starts in its sub-path 1's ``_done`` state (fingers still
 later cable's sub-path 1 starts from the previous ``_done`` state with the fingers released,
 moved (MoveTo) above its start, down, and closed on the bundle. ~reset_state of sim_node is
 set to the state a learning's restores go back to. The states are built again after a restart
-(a new sim_node knows none). On the robot (sim false) these are the restore moves: not built
-here (the seam is :meth:`HarnessSupervisor.enter_start`).
+(a new sim_node knows none).
+
+Start states on the robot (sim false; :mod:`harness_learning.harness_start` decides): a
+learning leaves the arm at its sub-path's start holding the bundle (the robot cell's restore);
+from there the next sub-path's start is this sub-path's learned path executed, and for a
+cable's first sub-path the fingers then let go and close on its bundle at its start
+(:meth:`HarnessSupervisor.grasp_at_start`). A new harness starts from the harness start the
+operator prepared (as for learn.launch). Whenever the board's state is not what this process
+left (a resume; the final run, which starts from the harness start with nothing routed) nothing
+moves: the node logs, cable by cable, what must be routed and where the fingers must hold, and
+waits for the operator's ``rosservice call /harness_supervisor/start_ready`` (std_srvs/Trigger,
+~start_ready).
+
+/harness/harness_paths (latched MarkerArray, :mod:`harness_learning.ros.harness_markers`):
+every sub-path's initial path and, once learned, its learned path; the sub-path being learned
+(the final run: the cable being routed) highlighted. Published when the current sub-path
+changes, when a sub-path finishes, for each cable of the final run and at the end.
 
 Exit status: 0 when the harness is done and every insertion was confirmed; 1 on a bad config
 or directory, a failed state, or an insertion the final run's camera did not confirm (the line
@@ -28,6 +43,7 @@ names the cable and the clip; the directory stays consistent).
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from dataclasses import replace
 from pathlib import Path as FsPath
@@ -36,15 +52,16 @@ from typing import Any
 import numpy as np
 import rospy
 import yaml
-from std_srvs.srv import Trigger
+from std_srvs.srv import Trigger, TriggerRequest, TriggerResponse
 from visualization_msgs.msg import MarkerArray
 
-from harness_learning import harness, vision
+from harness_learning import harness, harness_start, vision
 from harness_learning import path as hl_path
 from harness_learning.learning_loop import Trial
 from harness_learning.msg import MoveToGoal
 from harness_learning.ros import convert
 from harness_learning.ros.cells import RosCell
+from harness_learning.ros.harness_markers import harness_lines, harness_marker_array
 from harness_learning.ros.supervisor import Supervisor, build_cell
 from harness_learning.ros.supervisor_params import SupervisorParams
 from harness_learning.trial_log import TrialClock
@@ -52,6 +69,8 @@ from harness_learning.trial_log import TrialClock
 SIM_NODE = "/sim_node"
 BACK_HEIGHT = 0.1  # [m] above the clip the fingers let go, on the way back from the picture
 MAX_GRIP_SHIFT = 0.01  # [m] farthest from a task's start the fingers may take a moved bundle
+PATHS_TOPIC = "/harness/harness_paths"
+REMIND_EVERY = 60.0  # [s] wall: the operator's instructions are logged again while waiting
 
 
 def _hms(seconds: float) -> str:
@@ -88,6 +107,14 @@ class HarnessSupervisor:
         self.state = self.dir.begin(resume)
         self.base = base
         self.built: set[str] = set()
+        # What this process knows of the board (robot): a new harness starts from the harness
+        # start, a resume from a board it did not leave.
+        self.world: str | None = None if resume else harness_start.HARNESS_START
+        self._paths = rospy.Publisher(PATHS_TOPIC, MarkerArray, queue_size=1, latch=True)
+        self._ready = threading.Event()
+        self._waiting = ""  # what the operator is asked to confirm ("": nothing)
+        self._ready_service = None if base.sim else rospy.Service(
+            "~start_ready", Trigger, self._on_start_ready)
         self.board_file = str(rospy.get_param("/sim_node/board", "")) or str(
             FsPath(__file__).resolve().parents[3] / "config" / "board.yaml")
         first = self.plan.sub_paths[0]
@@ -101,6 +128,12 @@ class HarnessSupervisor:
         proxies = [self._reset, self._save] if self.base.sim else []
         for proxy in [*proxies, self.cell._release, self.cell._grasp]:
             proxy.wait_for_service(self.base.connect_timeout)
+
+    def publish_paths(self, highlight: tuple[str, ...] = (), current: str | None = None) -> None:
+        """/harness/harness_paths: every sub-path, `highlight` (names) highlighted, `current`
+        labelled as being learned."""
+        self._paths.publish(harness_marker_array(
+            harness_lines(self.plan, self.dir, self.state, current), highlight))
 
     def _params(self, sub: harness.SubPath, resume: bool) -> SupervisorParams:
         return replace(self.base, task_file=str(sub.file),
@@ -225,11 +258,63 @@ class HarnessSupervisor:
         return np.array([best[0], best[1], near[2]])
 
     def enter_start(self, sub: harness.SubPath) -> None:
-        """The world in `sub`'s start state and the restores going back to it (sim)."""
+        """The world in `sub`'s start state and (sim) the restores going back to it."""
         if not self.base.sim:
-            return  # the robot: the operator's / the cell's restore moves (not built here)
+            self.robot_start(sub)
+            return
         state = self.start_state(sub)
         rospy.set_param(f"{SIM_NODE}/reset_state", "" if state == "<start>" else state)
+
+    # --- start states on the robot -------------------------------------------------------
+
+    def robot_start(self, sub: harness.SubPath) -> None:
+        """The robot in `sub`'s start state: the moves from what this process left, else the
+        operator's confirmation (see the module docstring)."""
+        moves = harness_start.learning_start_moves(self.plan, sub.name, self.world)
+        if moves.confirm:
+            self.wait_for_operator(f"the start state of sub-path {sub.name}",
+                                   harness_start.describe_learning_start(self.plan, sub.name,
+                                                                         self.dir.root))
+        for name in moves.execute:
+            rospy.loginfo("harness: to %s's start: executing %s's learned path", sub.name, name)
+            result = self.cell.arm.execute_path(self.dir.learned_path(name))
+            if result is None or not result.success:
+                raise RuntimeError(f"to {sub.name}'s start: the learned path of {name} failed: "
+                                   f"{'timeout' if result is None else result.message}")
+        if moves.regrasp:
+            rospy.loginfo("harness: to %s's start: release, grasp cable %s at its start",
+                          sub.name, sub.task.cable)
+            self.grasp_at_start(sub.task)
+        self.world = harness_start.at_start(sub.name)
+
+    def _on_start_ready(self, request: TriggerRequest) -> TriggerResponse:
+        if not self._waiting:
+            return TriggerResponse(success=False, message="nothing to confirm: the harness "
+                                   "supervisor is not waiting for a start state")
+        what = self._waiting
+        self._ready.set()
+        return TriggerResponse(success=True, message=f"confirmed: {what}")
+
+    def wait_for_operator(self, what: str, lines: list[str]) -> None:
+        """Log `what` the board must be (`lines`), every REMIND_EVERY s, until ~start_ready is
+        called; nothing moves meanwhile. Raises RuntimeError when shut down while waiting."""
+        service = rospy.resolve_name("~start_ready")
+        text = "\n".join([f"harness on the robot: the board's state is not known; set up {what}:",
+                          *(f"  - {line}" for line in lines),
+                          f"then confirm: rosservice call {service}"])
+        self._ready.clear()
+        self._waiting = what
+        try:
+            reminded = float("-inf")
+            while not self._ready.wait(0.5) and not rospy.is_shutdown():
+                if time.monotonic() - reminded >= REMIND_EVERY:
+                    rospy.logwarn("%s", text)
+                    reminded = time.monotonic()
+        finally:
+            self._waiting = ""
+        if not self._ready.is_set():
+            raise RuntimeError(f"shut down while waiting for the operator to confirm {what}")
+        rospy.loginfo("harness: operator confirmed %s", what)
 
     # --- learning ----------------------------------------------------------------------
 
@@ -243,6 +328,7 @@ class HarnessSupervisor:
             rospy.loginfo("harness: sub-path %d/%d %s (%s)", sub.index + 1,
                           len(self.plan.sub_paths), sub.name,
                           "resumed from its checkpoint" if step.resume else "new")
+            self.publish_paths((sub.name,), sub.name)
             self.enter_start(sub)
             learning = SubPathLearning(self._params(sub, step.resume), self, sub)
             reasons = learning.run()
@@ -250,6 +336,7 @@ class HarnessSupervisor:
                 return False
             learning.write_report()
             self.state = self.dir.finish_sub_path(self.state, sub.name, reasons)
+            self.publish_paths((sub.name,))
             rospy.loginfo("harness: %s learned (%s)", sub.name, reasons)
 
     # --- the final run -----------------------------------------------------------------
@@ -258,26 +345,50 @@ class HarnessSupervisor:
         """Each cable's learned path as one goal; returns the insertions not confirmed."""
         step = self.dir.next_step(self.state)
         if step.kind == "done":
+            self.publish_paths()
             return self._missed(self.dir.final_records())
         self.state = replace(self.state, final="running")
         self.dir.write_state(self.state)
-        self._restore("<start>")
-        self.cell.prepare()  # the camera's static frame: nothing routed
+        if self.base.sim:
+            self._restore("<start>")
+            self.cell.prepare()  # the camera's static frame: nothing routed
+        else:
+            self._robot_final_start(step.cable_index)
         missed: list[str] = []
         for k in range(step.cable_index, len(self.plan.cables)):
             cable = self.plan.cables[k]
             first = cable.sub_paths[0]
-            if k == 0:
-                self._restore("<start>")
-            elif k == step.cable_index:  # resumed: the earlier cables routed by their paths
-                self._restore(self.start_state(first))
+            self.publish_paths(tuple(s.name for s in cable.sub_paths))
+            if k == step.cable_index:  # the robot: there by _robot_final_start
+                if self.base.sim:  # resumed: the earlier cables routed by their paths
+                    self._restore("<start>" if k == 0 else self.start_state(first))
             else:
                 self.grasp_at_start(first.task, back_to=np.asarray(
                     self.plan.cables[k - 1].sub_paths[1].task.end))
             missed += self._final_cable(k, cable)
         self.state = replace(self.state, final="done")
         self.dir.write_state(self.state)
+        self.publish_paths()
         return self._missed(self.dir.final_records())
+
+    def _robot_final_start(self, cable_index: int) -> None:
+        """The robot at the start of the final run's cable `cable_index`: the operator's
+        confirmation unless this process left the harness start; from cable 0 the camera's
+        static frame is taken (nothing routed), resumed later the camera node's is kept."""
+        moves = harness_start.final_start_moves(self.plan, cable_index, self.world)
+        if moves.confirm:
+            what = ("the harness start for the final run" if cable_index == 0 else
+                    f"the final run's start of cable {self.plan.cables[cable_index].cable}")
+            self.wait_for_operator(what, harness_start.describe_final_start(self.plan,
+                                                                            cable_index))
+        if cable_index == 0:
+            self.cell.prepare()  # the static frame, back at spc1's start holding the bundle
+        else:
+            rospy.logwarn("harness: final run resumed at cable %s: the insertion checks use "
+                          "the static frame camera_node took at the final run's start (a "
+                          "restarted camera_node has none of the unrouted board)",
+                          self.plan.cables[cable_index].cable)
+        self.world = None  # the final run leaves the board routed
 
     def _final_cable(self, k: int, cable: harness.CablePlan) -> list[str]:
         path = self.dir.cable_path(cable)
