@@ -14,31 +14,54 @@ at 16, 32 and 64 trials, S_0 the initial path's mean over 3 runs (a failed re-ru
 reduction "fail", counted as the worst value in the medians); the share of failed trials
 (motion failed, force-limit stop, not inserted); wall seconds per trial (trial function) and
 the learner's own seconds per trial (ask + tell). Output: a table on stdout (medians over
-seeds), a JSON file with every run (written after each finished run) and a plot of the
-best-so-far curves |S_reported|/|S_0| over the trials (median and quartiles over seeds).
+seeds, the number of seeds of each row), a JSON file with every run (written after each
+finished run and each initial path) and a plot of the best-so-far curves |S_reported|/|S_0|
+over the trials (median and quartiles over seeds).
+
+Deterministic runs, so a protocol can be gathered over several sessions (--resume): a run is
+a function of its key (task, initial, seed, learner, its settings, budget, score kind) and
+of the code: every trial restores the task's start state and restarts the sensor
+noise from its own seed (learning trial k of seed s: 1000·s + k; re-runs from EVAL_NOISE on),
+whichever worker runs it and whatever it ran before (checked: the same job run twice, in fresh
+worker processes and after other tasks' jobs, gives identical scores, trial by trial).
+``--resume`` reads the --json file, keeps its runs and initial paths and runs only the missing
+(task, initial, seed, learner) runs; it refuses a file made with other code: the JSON's meta
+holds a fingerprint of what a trial depends on (CODE_PATHS: the simulator, the learners, the
+score, the path/execution code the simulator runs, the C++ core, the board, robot and task
+files; Python compared without comments and docstrings, YAML as data) and the bench's own
+protocol constants (PROTOCOL), and a difference is named file by file. Without --resume an
+existing --json file with runs is refused (not overwritten). Jobs run most informative first,
+so a partial run is already a comparison: all tasks, own initial paths, the first five seeds,
+ga and bo; then the perturbed initial paths; then the other learners; then further seeds.
 
     python bench/learner_bench.py [--tasks spc1 tpc1] [--seeds 0 1 2] [--budget 64]
         [--learners ga cmaes random bo] [--initial own perturbed] [--workers 2]
         [--json learner_bench.json] [--plot learner_bench.png] [--set bo.budget=32 ...]
+        [--resume]
     python bench/learner_bench.py --summarise learner_bench.json   # table + plot of a (partial) run
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
+import hashlib
 import inspect
 import json
 import math
 import os
 import platform
+import re
 import subprocess
 import time
+from collections.abc import Mapping, Sequence
 from pathlib import Path as FsPath
 from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 
 import numpy as np
+import yaml
 
 from harness_learning import scoring
 from harness_learning.learners import (
@@ -53,7 +76,9 @@ from harness_learning.sim import World, load_board_config
 from harness_learning.sim.offline.pool import WorkerPool
 from harness_learning.sim.runner import PACKAGE_ROOT, Runner
 
-#: The learners compared, with the settings each is run with (the rest: config/learner.yaml).
+#: The learners compared, with the settings each is run with: every config key its learner
+#: reads but score_kind (config/learner.yaml's), budget and seed (the run's), so that the
+#: settings and the learners' code (in the fingerprint) say what a run did.
 LEARNERS: dict[str, dict[str, Any]] = {
     "ga": {"kind": "ga", "population": 8, "elite": 4, "step": 0.01},  # the thesis' settings
     "cmaes": {"kind": "cmaes", "population": 8, "step": 0.01},
@@ -66,6 +91,29 @@ SETTLE_STEPS = 300  # [world steps] after the release, before the clip is checke
 PERTURB_SHARE = 0.6  # offsets within this share of each waypoint's bound
 PERTURB_TRIES = 20  # perturbed paths drawn at most until one inserts
 EVAL_NOISE = 10_000_000  # noise seeds of the evaluation re-runs start here
+NO_SATURATION = 10**6  # saturation_generations of every run: learners stop on their budget
+INITIALS = ("own", "perturbed")
+PRIORITY_LEARNERS = ("ga", "bo")  # run first: the thesis' method and the candidate default
+PRIORITY_SEEDS = 5  # the first this many seeds (of --seeds) run before any further one
+
+#: The bench's own choices that change what a run measures; a --resume file must have the
+#: same. Bump "version" when run_trial, initial_path, learn or _checkpoint change.
+PROTOCOL: dict[str, Any] = {"version": 1, "checkpoints": list(CHECKPOINTS), "reruns": RERUNS,
+                            "settle_steps": SETTLE_STEPS, "perturb_share": PERTURB_SHARE,
+                            "perturb_tries": PERTURB_TRIES, "eval_noise": EVAL_NOISE}
+
+#: What a trial's outcome depends on, relative to the package root (directories: every file
+#: under them): the simulator, the learners, the score, the path and execution code the
+#: simulator runs, the C++ core, the board, robot and task files, the URDF template.
+CODE_PATHS = ("src/harness_learning/sim", "src/harness_learning/learners",
+              "src/harness_learning/scoring.py", "src/harness_learning/path.py",
+              "src/harness_learning/execution.py", "src/harness_learning/joint_trajectory.py",
+              "src/harness_learning/board.py", "src/harness_learning/robot_config.py",
+              "src/harness_learning/robot_description.py", "src/harness_learning/rotations.py",
+              "src/core", "config/board.yaml", "config/robot.yaml", "config/tasks", "urdf")
+#: Under CODE_PATHS but no part of a trial: the offline learning loop and the worker pool.
+CODE_EXCLUDED = ("src/harness_learning/sim/offline",)
+_C_COMMENT = re.compile(rb"//[^\n]*|/\*.*?\*/", re.S)
 
 _RUNNER: Runner | None = None
 
@@ -149,9 +197,7 @@ def learn(job: dict[str, Any]) -> dict[str, Any]:
     """Phase 2: one learner run from the job's initial path, evaluated at the checkpoints."""
     start = Path.from_dict(job["path"])
     s0 = float(np.mean(np.abs(job["initial_scores"])))
-    config = LearnerConfig(**{**job["base_config"], **job["settings"],
-                              "budget": job["budget"], "seed": job["seed"],
-                              "saturation_generations": 10**6})
+    config = LearnerConfig(**job["config"], budget=job["budget"], seed=job["seed"])
     learner = make_learner(start, config)
     curve: list[float] = []
     told: list[list[Any]] = []  # score, ok, message of every trial
@@ -174,11 +220,10 @@ def learn(job: dict[str, Any]) -> dict[str, Any]:
             if learner.trials in CHECKPOINTS:
                 checkpoints[str(learner.trials)] = _checkpoint(job, best, s0)
             t = time.perf_counter()
-    return {key: job[key] for key in ("task", "initial", "seed", "learner", "budget")} | {
+    return {key: job[key] for key in (*KEY_FIELDS, "config")} | {
         "s0": s0, "trials": learner.trials, "failed_share": failed / max(learner.trials, 1),
         "wall_per_trial": wall / max(learner.trials, 1),
         "learner_per_trial": own / max(learner.trials, 1), "curve": curve, "told": told,
-        "settings": job["settings"],
         "checkpoints": checkpoints, "events": getattr(learner, "events", None)
         or getattr(learner, "restarts", None) or []}
 
@@ -186,12 +231,151 @@ def learn(job: dict[str, Any]) -> dict[str, Any]:
 def _checkpoint(job: dict[str, Any], best: Any, s0: float) -> dict[str, Any]:
     if best is None:
         return {"reduction": None, "scores": [], "runs": 0, "why": "no successful path"}
-    scores = evaluate(job["task"], best.path, job["base_config"]["score_kind"],
+    scores = evaluate(job["task"], best.path, job["score_kind"],
                       EVAL_NOISE + 100_000 + 1000 * job["seed"])
     ok = all(s > scoring.FAILURE_SCORE for s in scores)
     return {"reduction": 1.0 - float(np.mean(np.abs(scores))) / s0 if ok else None,
             "scores": scores, "runs": best.runs, "reported": best.mean_score,
             "path": best.path.to_dict()}
+
+
+# --- jobs and resuming ---------------------------------------------------------------------
+
+KEY_FIELDS = ("task", "initial", "seed", "learner", "settings", "budget", "score_kind")
+START_FIELDS = ("task", "initial", "seed", "score_kind")
+
+
+def run_config(base: Mapping[str, Any], settings: Mapping[str, Any]) -> dict[str, Any]:
+    """The learner config a run uses, but for its budget and seed (fields of their own):
+    config/learner.yaml's values, the learner's settings over them, no saturation stop."""
+    config = {**base, **settings, "saturation_generations": NO_SATURATION}
+    return {k: config[k] for k in sorted(config) if k not in ("budget", "seed")}
+
+
+def run_key(run: Mapping[str, Any]) -> tuple[Any, ...]:
+    """What makes a run (or a job) the same run: task, initial, seed, learner, its settings
+    (canonical JSON: LEARNERS' entry after --set, which names every config key its learner
+    reads; the code that reads them is in the fingerprint), budget [trials], score kind."""
+    return (str(run["task"]), str(run["initial"]), int(run["seed"]), str(run["learner"]),
+            json.dumps(run["settings"], sort_keys=True), int(run["budget"]),
+            str(run["score_kind"]))
+
+
+def start_key(job: Mapping[str, Any]) -> tuple[Any, ...]:
+    """What makes an initial path (and its 3-run score) the same: task, initial, seed, score
+    kind."""
+    return (str(job["task"]), str(job["initial"]), int(job["seed"]), str(job["score_kind"]))
+
+
+def make_jobs(tasks: Sequence[str], initials: Sequence[str], seeds: Sequence[int],
+              learners: Sequence[str], base: Mapping[str, Any],
+              budget: int) -> list[dict[str, Any]]:
+    """Every learner run of the protocol, most informative first (order_jobs)."""
+    jobs = []
+    for task in tasks:
+        for initial in initials:
+            for seed in seeds:
+                for name in learners:
+                    settings = {k: v for k, v in LEARNERS[name].items()
+                                if k not in ("budget", "seed")}  # fields of their own
+                    jobs.append({"task": task, "initial": initial, "seed": int(seed),
+                                 "learner": name, "score_kind": base["score_kind"],
+                                 "budget": int(LEARNERS[name].get("budget", budget)),
+                                 "settings": settings, "config": run_config(base, settings)})
+    return order_jobs(jobs, tasks, seeds, learners)
+
+
+def order_jobs(jobs: Sequence[dict[str, Any]], tasks: Sequence[str], seeds: Sequence[int],
+               learners: Sequence[str]) -> list[dict[str, Any]]:
+    """Jobs in the order a partial run is most useful: the first PRIORITY_SEEDS seeds before
+    the others; among them PRIORITY_LEARNERS (ga, bo) before the rest; own initial paths
+    before perturbed ones; then seed by seed, task by task (every task gets seed k before any
+    gets seed k + 1), learners in the given order."""
+    seeds, tasks, learners = list(seeds), list(tasks), list(learners)
+
+    def rank(job: Mapping[str, Any]) -> tuple[int, ...]:
+        s = seeds.index(job["seed"])
+        return (s >= PRIORITY_SEEDS, job["learner"] not in PRIORITY_LEARNERS,
+                INITIALS.index(job["initial"]), s, tasks.index(job["task"]),
+                learners.index(job["learner"]))
+
+    return sorted(jobs, key=rank)
+
+
+def pending(jobs: Sequence[dict[str, Any]], runs: Sequence[Mapping[str, Any]]) -> list[Any]:
+    """The jobs with no run of the same key in runs, in their order."""
+    done = {run_key(r) for r in runs}
+    return [j for j in jobs if run_key(j) not in done]
+
+
+def _meaning(path: FsPath) -> bytes:
+    """A file's content as far as it can change a trial: Python as its syntax tree without
+    docstrings (comments are not in it), YAML as data, C/C++ without comments and blank
+    space, anything else as bytes."""
+    data = path.read_bytes()
+    if path.suffix == ".py":
+        tree = ast.parse(data)
+        for node in ast.walk(tree):
+            body = getattr(node, "body", None)
+            if (isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef
+                           | ast.AsyncFunctionDef) and body and isinstance(body[0], ast.Expr)
+                    and isinstance(body[0].value, ast.Constant)
+                    and isinstance(body[0].value.value, str)):
+                node.body = body[1:] or [ast.Pass()]
+        return ast.dump(tree).encode()
+    if path.suffix in (".yaml", ".yml"):
+        return json.dumps(yaml.safe_load(data), sort_keys=True).encode()
+    if path.suffix in (".c", ".cc", ".cpp", ".h", ".hpp"):
+        return b" ".join(_C_COMMENT.sub(b" ", data).split())
+    return data
+
+
+def code_fingerprint(root: FsPath = PACKAGE_ROOT, paths: Sequence[str] = CODE_PATHS,
+                     excluded: Sequence[str] = CODE_EXCLUDED) -> dict[str, Any]:
+    """{"hash": sha256 over every file, "files": {path relative to root: its sha256 (16 hex
+    digits)}} of the files under `paths` but not under `excluded` (caches and compiled
+    Python left out)."""
+    files: dict[str, str] = {}
+    for name in paths:
+        top = root / name
+        found = sorted(top.rglob("*")) if top.is_dir() else [top] if top.exists() else []
+        for f in found:
+            rel = f.relative_to(root).as_posix()
+            if (f.is_file() and "__pycache__" not in f.parts and f.suffix != ".pyc"
+                    and not any(rel.startswith(x + "/") for x in excluded)):
+                files[rel] = hashlib.sha256(_meaning(f)).hexdigest()[:16]
+    whole = hashlib.sha256("\n".join(f"{k} {v}" for k, v in sorted(files.items())).encode())
+    return {"hash": whole.hexdigest(), "files": files}
+
+
+def check_resumable(old: Mapping[str, Any], code: Mapping[str, Any],
+                    protocol: Mapping[str, Any], filename: str) -> None:
+    """Raises ValueError, naming what differs, unless the meta `old` of an earlier bench file
+    was made with the same code fingerprint and protocol."""
+    old_code = old.get("code")
+    if not isinstance(old_code, Mapping) or "hash" not in old_code:
+        raise ValueError(f"--resume {filename}: the file holds no code fingerprint (made by an "
+                         f"older learner_bench.py): its runs cannot be checked against this "
+                         f"code; start a new --json file")
+    if old_code["hash"] != code["hash"]:
+        before, now = old_code.get("files", {}), code["files"]
+        changed = sorted(k for k in set(before) | set(now) if before.get(k) != now.get(k))
+        how = {k: "new" if k not in before else "gone" if k not in now else "changed"
+               for k in changed}
+        what = (", ".join(f"{k} ({how[k]})" for k in changed[:6])
+                + (", ..." if len(changed) > 6 else ""))
+        raise ValueError(f"--resume {filename}: made with other simulator/learner code (commit "
+                         f"{str(old.get('commit', '?'))[:12]}): {len(changed)} file(s) differ: "
+                         f"{what}; its runs are not comparable with this code's: check that "
+                         f"code out or start a new --json file")
+    ours = json.loads(json.dumps(protocol))
+    theirs = old.get("protocol")
+    if theirs != ours:
+        keys = sorted(k for k in set(ours) | set(theirs or {})
+                      if (theirs or {}).get(k) != ours.get(k))
+        raise ValueError(f"--resume {filename}: made with another bench protocol: "
+                         + ", ".join(f"{k} {(theirs or {}).get(k)!r} (now {ours.get(k)!r})"
+                                     for k in keys))
 
 
 # --- summary ------------------------------------------------------------------------------
@@ -205,14 +389,38 @@ def _median(values: list[float | None]) -> float | None:
     return None if math.isinf(m) else float(m)
 
 
+def labels(runs: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Each run's learner as the table names it: the learner's name, with "#k" after it when
+    the runs hold k > 1 variants (other settings or budget) of that learner."""
+    def variant(r: Mapping[str, Any]) -> tuple[str, int]:
+        return json.dumps(r["settings"], sort_keys=True), int(r["budget"])
+
+    variants: dict[str, list[tuple[str, int]]] = {}
+    for r in runs:
+        v = variants.setdefault(r["learner"], [])
+        if variant(r) not in v:
+            v.append(variant(r))
+    out = []
+    for r in runs:
+        v = variants[r["learner"]]
+        out.append(r["learner"] if len(v) == 1 else f"{r['learner']}#{v.index(variant(r)) + 1}")
+    return out
+
+
 def summarise(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per (task, initial, learner variant): medians over its seeds (``seeds``: how
+    many, ``seed_list``: which)."""
     rows = []
-    keys = sorted({(r["task"], r["initial"], r["learner"]) for r in runs})
-    for task, initial, learner in keys:
-        group = [r for r in runs if (r["task"], r["initial"], r["learner"]) == (task, initial,
-                                                                                  learner)]
+    names = labels(runs)
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    for r, name in zip(runs, names, strict=True):
+        groups.setdefault((r["task"], r["initial"], name), []).append(r)
+    for (task, initial, learner), group in sorted(groups.items()):
         row: dict[str, Any] = {"task": task, "initial": initial, "learner": learner,
-                               "seeds": len(group)}
+                               "seeds": len(group),
+                               "seed_list": sorted(int(r["seed"]) for r in group),
+                               "budget": int(group[0]["budget"]),
+                               "settings": group[0]["settings"]}
         for c in CHECKPOINTS:
             values = [r["checkpoints"][str(c)]["reduction"] for r in group
                       if str(c) in r["checkpoints"]]
@@ -228,16 +436,22 @@ def summarise(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
 def print_table(rows: list[dict[str, Any]]) -> None:
     def cell(v: Any) -> str:
         return v if isinstance(v, str) else "fail" if v is None else f"{100 * v:6.1f} %"
-    head = (f"{'task':6} {'initial':9} {'learner':7} {'seeds':>5} "
+    head = (f"{'task':6} {'initial':9} {'learner':8} {'seeds':>5} "
             + " ".join(f"{'red@' + str(c):>9}" for c in CHECKPOINTS)
             + f" {'failed':>7} {'s/trial':>8} {'learner s':>9}")
     print(head)
     print("-" * len(head))
     for r in rows:
-        print(f"{r['task']:6} {r['initial']:9} {r['learner']:7} {r['seeds']:5d} "
+        print(f"{r['task']:6} {r['initial']:9} {r['learner']:8} {r['seeds']:5d} "
               + " ".join(f"{cell(r[f'reduction_{c}']):>9}" for c in CHECKPOINTS)
               + f" {100 * r['failed_share']:6.1f}% {r['wall_per_trial']:8.2f} "
               f"{r['learner_per_trial']:9.3f}")
+    variants = {r["learner"]: r for r in rows if "#" in r["learner"]}
+    for name, r in sorted(variants.items()):
+        print(f"{name}: budget {r['budget']}, settings "
+              f"{json.dumps(r['settings'], sort_keys=True)}")
+    print("seeds: how many seeds each row's medians are over; fail: the median is a failed "
+          "re-run of the best path")
 
 
 def plot(runs: list[dict[str, Any]], filename: str) -> None:
@@ -246,12 +460,13 @@ def plot(runs: list[dict[str, Any]], filename: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    names = labels(runs)
     panels = sorted({(r["task"], r["initial"]) for r in runs})
     fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4), squeeze=False)
     for ax, (task, initial) in zip(axes[0], panels, strict=True):
-        for learner in LEARNERS:
-            curves = [r["curve"] for r in runs if (r["task"], r["initial"], r["learner"])
-                      == (task, initial, learner)]
+        for learner in sorted(set(names)):
+            curves = [r["curve"] for r, name in zip(runs, names, strict=True)
+                      if (r["task"], r["initial"], name) == (task, initial, learner)]
             if not curves:
                 continue
             n = min(len(c) for c in curves)
@@ -279,14 +494,39 @@ def _git(*args: str) -> str:
         return ""
 
 
+def _earlier(filename: str, resume: bool, code: Mapping[str, Any]) -> dict[str, Any]:
+    """The meta and runs of the --json file to continue ({} for a new one); an existing file
+    with runs is only continued with --resume, and only when made with the same code."""
+    f = FsPath(filename)
+    if not f.exists():
+        if resume:
+            print(f"--resume: {filename} does not exist yet; starting it")
+        return {}
+    try:
+        old = json.loads(f.read_text())
+    except (OSError, ValueError) as e:
+        raise SystemExit(f"--json {filename}: not a learner_bench JSON file ({e})") from e
+    if not isinstance(old, dict) or not isinstance(old.get("runs"), list):
+        raise SystemExit(f"--json {filename}: not a learner_bench JSON file (no 'runs' list)")
+    if not resume:
+        if old["runs"] or old.get("initial_paths"):
+            raise SystemExit(f"--json {filename} holds {len(old['runs'])} runs: pass --resume "
+                             f"to continue it, or name another file")
+        return {}
+    try:
+        check_resumable(old, code, PROTOCOL, filename)
+    except ValueError as e:
+        raise SystemExit(str(e)) from e
+    return old
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--tasks", nargs="+", default=["spc1", "tpc1"])
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     ap.add_argument("--budget", type=int, default=64)
     ap.add_argument("--learners", nargs="+", default=list(LEARNERS), choices=list(LEARNERS))
-    ap.add_argument("--initial", nargs="+", default=["own", "perturbed"],
-                    choices=["own", "perturbed"])
+    ap.add_argument("--initial", nargs="+", default=list(INITIALS), choices=list(INITIALS))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--summarise", metavar="JSON",
                     help="only print the table and plot the curves of an earlier (partial) run")
@@ -294,6 +534,9 @@ def main() -> None:
                     help="change a learner's setting, e.g. bo.budget=32")
     ap.add_argument("--json", default="learner_bench.json")
     ap.add_argument("--plot", default="learner_bench.png")
+    ap.add_argument("--resume", action="store_true",
+                    help="continue the --json file (made with the same code): keep its runs and "
+                         "initial paths, run only the missing ones")
     args = ap.parse_args()
     if args.summarise:
         runs = json.loads(FsPath(args.summarise).read_text())["runs"]
@@ -309,28 +552,53 @@ def main() -> None:
             raise SystemExit(f"--set {item[:200]!r}: expected LEARNER.KEY=VALUE with LEARNER in "
                              f"{', '.join(LEARNERS)} and KEY a learner.yaml key")
         LEARNERS[learner][key] = type(base[key])(value)
-    meta = {"args": vars(args), "commit": _git("rev-parse", "HEAD"),
-            "sim_dirty": _git("status", "--porcelain", "--", "src/harness_learning/sim",
-                              "config/board.yaml"),
-            "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
-                        "load_start": os.getloadavg()},
-            "learners": LEARNERS, "score_kind": base["score_kind"], "started": time.time()}
-    jobs = [{"task": t, "initial": i, "seed": s, "score_kind": base["score_kind"]}
-            for s in args.seeds for t in args.tasks for i in args.initial]
+    code = code_fingerprint()
+    old = _earlier(args.json, args.resume, code)
+    runs: list[dict[str, Any]] = list(old.get("runs", []))
+    starts: list[dict[str, Any]] = list(old.get("initial_paths", []))
+    session = {"args": vars(args), "commit": _git("rev-parse", "HEAD"),
+               "sim_dirty": _git("status", "--porcelain", "--", "src/harness_learning/sim",
+                                 "config/board.yaml"),
+               "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
+                           "load_start": os.getloadavg()},
+               "started": time.time(), "runs_before": len(runs)}
+    meta = {**{k: v for k, v in old.items() if k not in ("summary", "runs")},
+            "code": code, "protocol": PROTOCOL, "score_kind": base["score_kind"],
+            "learners": LEARNERS, "sessions": [*old.get("sessions", []), session]}
+    meta.setdefault("commit", session["commit"])  # of the first session
+    meta.setdefault("started", session["started"])
+    meta["initial_paths"] = starts
+    jobs = pending(make_jobs(args.tasks, args.initial, args.seeds, args.learners, base,
+                             args.budget), runs)
+    cached = {start_key(s) for s in starts}
+    wanted: list[dict[str, Any]] = []
+    for j in jobs:
+        key = {k: j[k] for k in START_FIELDS}
+        if start_key(key) not in cached and key not in wanted:
+            wanted.append(key)
+    print(f"{len(runs)} runs in {args.json} already, {len(jobs)} to run; {len(cached)} initial "
+          f"paths cached, {len(wanted)} to evaluate", flush=True)
     t0 = time.perf_counter()
     # harness_learning.sim.offline's pool (spawned workers given the devel space's package, each
     # building its own world; a worker that dies costs its job only, run again in a new one)
-    with WorkerPool(min(args.workers, len(jobs))) as pool:
-        starts = pool.map(initial_path, jobs)
-        learn_jobs = [{**j, "learner": name, "base_config": base,
-                       "budget": LEARNERS[name].get("budget", args.budget),
-                       "settings": dict(LEARNERS[name]),
-                       "initial_scores": j["scores"]}
-                      for j in starts if j["path"] is not None
-                      and all(s > scoring.FAILURE_SCORE for s in j["scores"])
-                      for name in args.learners]
-        meta["initial_paths"] = starts
-        runs: list[dict[str, Any]] = []
+    with WorkerPool(max(1, min(args.workers, len(jobs)))) as pool:
+        for start in pool.imap_unordered(initial_path, wanted):
+            starts.append(start)
+            _write(args.json, meta, runs)
+        by_key = {start_key(s): s for s in starts}
+        learn_jobs = []
+        for j in jobs:
+            start = by_key[start_key(j)]
+            if start["path"] is None or not all(x > scoring.FAILURE_SCORE
+                                                for x in start["scores"]):
+                continue
+            learn_jobs.append({**j, "path": start["path"], "initial_scores": start["scores"]})
+        unusable = sorted({start_key(j) for j in jobs} - {start_key(j) for j in learn_jobs})
+        for key in unusable:
+            s = by_key[key]
+            why = (f"no perturbed path inserted in {s['tries']} tries" if s["path"] is None
+                   else f"the initial path failed a run: scores {s['scores']}")
+            print(f"skipped {key[0]} {key[1]} seed {key[2]}: {why}", flush=True)
         for run in pool.imap_unordered(learn, learn_jobs):
             runs.append(run)
             print(f"[{time.perf_counter() - t0:7.0f} s] {run['task']} {run['initial']} "
@@ -338,12 +606,15 @@ def main() -> None:
                   + ", ".join(f"{c}: {v['reduction']}" for c, v in run["checkpoints"].items())
                   + f", failed {run['failed_share']:.2f}", flush=True)
             _write(args.json, meta, runs)
-    meta["wall_seconds"] = time.perf_counter() - t0
-    meta["machine"]["load_end"] = os.getloadavg()
+    session["wall_seconds"] = time.perf_counter() - t0
+    session["machine"]["load_end"] = os.getloadavg()
+    session["runs_added"] = len(runs) - session["runs_before"]
     rows = _write(args.json, meta, runs)
     print_table(rows)
-    plot(runs, args.plot)
-    print(f"wrote {args.json} and {args.plot} in {meta['wall_seconds']:.0f} s")
+    if runs:
+        plot(runs, args.plot)
+    print(f"wrote {args.json} ({len(runs)} runs, {session['runs_added']} new) and {args.plot} "
+          f"in {session['wall_seconds']:.0f} s")
 
 
 def _write(filename: str, meta: dict[str, Any], runs: list[dict[str, Any]]) -> list[Any]:
