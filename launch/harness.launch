@@ -27,6 +27,7 @@
   <arg name="seed" default="0" doc="seed of the learners and of the simulated sensor noise"/>
   <arg name="learner_config" default="$(find harness_learning)/config/learner.yaml" doc="learner kind, population, elite, step, score, budget"/>
   <arg name="learner" default="" doc="learner kind of every sub-path (ga, cmaes, bo, random); empty: the learner config's"/>
+  <arg name="evaluation_runs" default="2" doc="after each sub-path's learning, its initial and its learned path are each run this many times more (DIR/TASK/evaluation.jsonl; Table 6.1's I and R rows are their means); 0: none"/>
   <arg name="population" default="0" doc="paths per generation; 0: the learner config's"/>
   <arg name="elite" default="0" doc="best paths re-executed each generation; 0: the learner config's"/>
   <arg name="camera_config" default="$(find harness_learning)/config/camera.yaml" doc="camera parameters and clip regions"/>
@@ -53,6 +54,7 @@
     <param name="resume" value="$(arg resume)"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="learner" type="str" value="$(arg learner)"/>
+    <param name="evaluation_runs" value="$(arg evaluation_runs)"/>
     <param name="population" value="$(arg population)"/>
     <param name="elite" value="$(arg elite)"/>
     <param name="learner_config" value="$(arg learner_config)"/>

@@ -17,6 +17,7 @@
   <arg name="run_dir" default="$(find harness_learning)/runs/$(arg task)" doc="run directory (created when missing)"/>
   <arg name="learner_config" default="$(find harness_learning)/config/learner.yaml" doc="learner kind, population, elite, step [m], score function, saturation, budget"/>
   <arg name="learner" default="" doc="learner kind for a new run: ga (the thesis' GA), cmaes, bo or random; empty: the learner config's kind (resume: the run's own)"/>
+  <arg name="evaluation_runs" default="0" doc="after learning, the initial and the learned path are each run this many times more (evaluation.jsonl; the report's rows are their means); 0: none"/>
   <arg name="population" default="0" doc="paths per generation for a new run; 0: the learner config's"/>
   <arg name="elite" default="0" doc="best paths kept and re-executed each generation for a new run; 0: the learner config's"/>
   <arg name="camera_config" default="$(find harness_learning)/config/camera.yaml" doc="camera parameters and the clip regions [px] of the insertion check"/>
@@ -56,6 +57,7 @@
     <param name="population" value="$(arg population)"/>
     <param name="elite" value="$(arg elite)"/>
     <param name="learner" type="str" value="$(arg learner)"/>
+    <param name="evaluation_runs" value="$(arg evaluation_runs)"/>
     <param name="resume" value="$(arg resume)"/>
     <param name="warm_start" value="$(arg warm_start)"/>
     <param name="warm_start_factor" value="$(arg warm_start_factor)"/>

@@ -47,12 +47,13 @@ def table_6_1(root: FsPath, names: list[str]) -> tuple[str, list[str]]:
             "variance [N²] | score |", "|---|---|---|---|---|---|---|"]
     notes = []
     for name in names:
-        trials = RunMemory(root / name).read_trials(repair=False)
+        memory = RunMemory(root / name)
+        trials = memory.read_trials(repair=False)
         if not trials:
             rows += [f"| {name} I | — | — | — | — | — | not learned |",
                      f"| {name} R | — | — | — | — | — | not learned |"]
             continue
-        s = report.summarise(trials)
+        s = report.summarise_run(memory)
         rows.append(_row(f"{name} I", s.initial, "—"))
         rows.append(_row(f"{name} R", s.best, f"{report._hms(s.learning_time)} "
                                               f"({len(trials)} trials)"))

@@ -10,6 +10,10 @@ score function (DESIGN §8), turns the measured waypoint times into force-sample
 (DESIGN §9), appends the trial to the run directory, tells the learner, and replaces the
 checkpoint. The trial budget is decided once, when the learner is built or restored
 (:func:`start_learner`); the loop stops on ``learner.stop()`` only.
+
+After learning, :meth:`LearningLoop.evaluate` re-runs the initial and the learned path a few
+times each (evaluation.jsonl, outside the budget, never told to the learner), so that the
+report's initial and result rows are means of repeated runs of the same two paths.
 """
 
 from __future__ import annotations
@@ -137,6 +141,23 @@ def start_learner(memory: RunMemory, task: Task, config: LearnerConfig, resume: 
     return make_learner(task.initial_path, replace(config, budget=budget) if budget else config)
 
 
+#: First trial index the cell is given for evaluation runs: their noise seeds and bag names
+#: stay apart from the learning's trials (index k of evaluation.jsonl is EVALUATION_INDEX + k).
+EVALUATION_INDEX = 1_000_000
+
+
+def evaluation_plan(initial: Path, result: Path | None, runs: int) -> list[tuple[str, Path]]:
+    """(role, path) of the evaluation runs, initial and result alternating (so that a drift
+    of the world or the sensor falls on both alike); only the initial path when learning found
+    no successful path."""
+    plan: list[tuple[str, Path]] = []
+    for _ in range(runs):
+        plan.append(("initial", initial))
+        if result is not None:
+            plan.append(("result", result))
+    return plan
+
+
 class LearningLoop:
     """Runs `learner` on `cell`, remembering every trial in `memory` (see the module
     docstring). ``on_trial(trial, clock)`` is called after each remembered trial (markers,
@@ -205,6 +226,36 @@ class LearningLoop:
         if self.on_trial is not None:
             self.on_trial(done, clock)
         return done
+
+    def evaluate(self, runs: int) -> list[Any]:
+        """Re-run the task's initial path and the learner's result `runs` times each
+        (:func:`evaluation_plan`) into evaluation.jsonl; a resume performs only the runs not yet
+        recorded. Returns the evaluation records (all of them; fewer when interrupted). Refuses
+        a directory whose recorded runs are of other paths (e.g. learning went on since)."""
+        best = self.learner.result
+        plan = evaluation_plan(self.task.initial_path, None if best is None else best.path, runs)
+        done = self.memory.read_evaluations()
+        for k, record in enumerate(done[:len(plan)]):
+            role, path = plan[k]
+            if record.extra.get("role") != role or not np.array_equal(
+                    record.result.path.positions, path.positions):
+                raise ValueError(f"{self.memory.evaluation_file}: line {k + 1} is a run of "
+                                 f"another path than the {role} path to evaluate now")
+        todo = plan[len(done):]
+        if not todo or self.interrupted():
+            return done
+        self.cell.prepare()
+        score_kind = self.learner.config.score_kind
+        first = EVALUATION_INDEX + len(done)
+        batch = getattr(self.cell, "perform_batch", None)
+        outcomes = (iter(batch([p for _, p in todo], first)) if batch is not None
+                    else (self.cell.perform(p, first + k) for k, (_, p) in enumerate(todo)))
+        for (role, path), outcome in zip(todo, outcomes, strict=True):
+            if self.interrupted():
+                break
+            self.memory.append_evaluation(trial_result(path, outcome, score_kind), role,
+                                          score_kind, outcome.extra)
+        return self.memory.read_evaluations()
 
     def run(self) -> dict[str, Any]:
         """Learn until the learner stops (budget, saturation) or interrupted; returns the

@@ -6,6 +6,8 @@ Layout of ``RUN_DIR``::
     trials.jsonl       one JSON line per finished trial, appended, flushed and fsync'ed
     checkpoint.json    {"version", "trials", "learner", "extra", "saved"}; replaced atomically
     best_path.yaml     the best path so far, in the task-file format
+    evaluation.jsonl   after learning: the initial and the learned path re-run (trial lines
+                       with ``role`` "initial" / "result"; never told to the learner)
 
 A trial line holds ``trial`` (0-based index), ``generation``, ``score_kind``, ``wall_time``
 [s since the epoch] and the fields of :class:`~harness_learning.learners.base.TrialResult`
@@ -76,6 +78,7 @@ class RunMemory:
         self.checkpoint_file = self.run_dir / "checkpoint.json"
         self.task_file = self.run_dir / "task.yaml"
         self.best_file = self.run_dir / "best_path.yaml"
+        self.evaluation_file = self.run_dir / "evaluation.jsonl"
         self._n_trials: int | None = None
 
     # --- starting ------------------------------------------------------------------------
@@ -92,7 +95,8 @@ class RunMemory:
             if not overwrite:
                 raise FileExistsError(f"run directory {self.run_dir} already holds trials or a "
                                       f"checkpoint: resume it or choose another directory")
-            for f in (self.trials_file, self.checkpoint_file, self.best_file):
+            for f in (self.trials_file, self.checkpoint_file, self.best_file,
+                      self.evaluation_file):
                 f.unlink(missing_ok=True)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         save_task(task, self.task_file)
@@ -119,17 +123,19 @@ class RunMemory:
         line (names other than a trial line's own). The line is flushed and fsync'ed before
         this returns, so it survives a crash of the process or the machine."""
         index = self.n_trials
-        line = {"trial": index, "generation": int(generation),
-                "score_kind": scoring.check_kind(score_kind), "wall_time": time.time(),
-                **result.to_dict()}
-        clash = sorted(LINE_FIELDS & set(extra or {}))
-        if clash:
-            raise ValueError(f"extra trial field {clash[0]!r} is a field of the trial line")
-        line.update(extra or {})
-        data = (json.dumps(line, allow_nan=False) + "\n").encode()
-        write_fsynced(os.open(self.trials_file, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644),
-                       data)
+        _append_line(self.trials_file, index, generation, score_kind, result, extra)
         self._n_trials = index + 1
+        return index
+
+    def append_evaluation(self, result: TrialResult, role: str, score_kind: str,
+                          extra: Mapping[str, Any] | None = None) -> int:
+        """Append one evaluation run (role "initial" or "result") to evaluation.jsonl, as
+        durable as a trial; returns its index in that file."""
+        if role not in EVALUATION_ROLES:
+            raise ValueError(f"evaluation role {role!r}: expected one of {EVALUATION_ROLES}")
+        index = len(self.read_evaluations())
+        _append_line(self.evaluation_file, index, -1, score_kind, result,
+                     {**(extra or {}), "role": role})
         return index
 
     def save_checkpoint(self, learner_state: Mapping[str, Any],
@@ -157,32 +163,14 @@ class RunMemory:
         """Every finished trial. A last line cut short by a crash (no newline, not valid
         JSON) is ignored and, with ``repair``, cut from the file so appends stay valid.
         Any other bad line raises ValueError naming the line."""
-        if not self.trials_file.exists():
-            return []
-        raw = self.trials_file.read_bytes()
-        lines = raw.split(b"\n")
-        tail = lines.pop()  # b"" when the file ends with a newline
-        records = [self._parse(line, k + 1) for k, line in enumerate(lines)]
-        if tail:
-            try:
-                records.append(self._parse(tail, len(lines) + 1))
-                if repair:
-                    with self.trials_file.open("ab") as f:
-                        f.write(b"\n")
-                        f.flush()
-                        os.fsync(f.fileno())
-            except ValueError:
-                if repair:
-                    with self.trials_file.open("r+b") as f:
-                        f.truncate(len(raw) - len(tail))
-                        f.flush()
-                        os.fsync(f.fileno())
-        for k, r in enumerate(records):
-            if r.trial != k:
-                raise ValueError(f"{self.trials_file}: line {k + 1} has trial {r.trial}, "
-                                 f"expected {k}")
+        records = _read_lines(self.trials_file, repair)
         self._n_trials = len(records)
         return records
+
+    def read_evaluations(self, repair: bool = True) -> list[TrialRecord]:
+        """Every finished evaluation run (evaluation.jsonl, read as :meth:`read_trials`);
+        ``extra["role"]`` is "initial" or "result"."""
+        return _read_lines(self.evaluation_file, repair)
 
     def load(self) -> Resume:
         """Checkpoint and trials of the directory (see :class:`Resume`)."""
@@ -213,17 +201,61 @@ class RunMemory:
             learner.tell(r.pending)
         return learner
 
-    def _parse(self, line: bytes, lineno: int) -> TrialRecord:
+EVALUATION_ROLES = ("initial", "result")
+
+
+def _append_line(file: FsPath, index: int, generation: int, score_kind: str,
+                 result: TrialResult, extra: Mapping[str, Any] | None) -> None:
+    line = {"trial": index, "generation": int(generation),
+            "score_kind": scoring.check_kind(score_kind), "wall_time": time.time(),
+            **result.to_dict()}
+    clash = sorted(LINE_FIELDS & set(extra or {}))
+    if clash:
+        raise ValueError(f"extra trial field {clash[0]!r} is a field of the trial line")
+    line.update(extra or {})
+    data = (json.dumps(line, allow_nan=False) + "\n").encode()
+    write_fsynced(os.open(file, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644), data)
+
+
+def _read_lines(file: FsPath, repair: bool) -> list[TrialRecord]:
+    """The trial lines of `file` (see RunMemory.read_trials)."""
+    if not file.exists():
+        return []
+    raw = file.read_bytes()
+    lines = raw.split(b"\n")
+    tail = lines.pop()  # b"" when the file ends with a newline
+    records = [_parse(file, line, k + 1) for k, line in enumerate(lines)]
+    if tail:
         try:
-            d = json.loads(line)
-            result = TrialResult.from_dict(d)
-            if result.ok and result.forces.size:
-                result.penalties = scoring.penalties(result.forces, d["score_kind"])
-            return TrialRecord(int(d["trial"]), int(d["generation"]), str(d["score_kind"]),
-                               float(d["wall_time"]), result,
-                               {k: v for k, v in d.items() if k not in LINE_FIELDS})
-        except (ValueError, KeyError, TypeError) as e:
-            raise ValueError(f"{self.trials_file}: line {lineno} is not a trial: {e}") from e
+            records.append(_parse(file, tail, len(lines) + 1))
+            if repair:
+                with file.open("ab") as f:
+                    f.write(b"\n")
+                    f.flush()
+                    os.fsync(f.fileno())
+        except ValueError:
+            if repair:
+                with file.open("r+b") as f:
+                    f.truncate(len(raw) - len(tail))
+                    f.flush()
+                    os.fsync(f.fileno())
+    for k, r in enumerate(records):
+        if r.trial != k:
+            raise ValueError(f"{file}: line {k + 1} has trial {r.trial}, expected {k}")
+    return records
+
+
+def _parse(file: FsPath, line: bytes, lineno: int) -> TrialRecord:
+    try:
+        d = json.loads(line)
+        result = TrialResult.from_dict(d)
+        if result.ok and result.forces.size:
+            result.penalties = scoring.penalties(result.forces, d["score_kind"])
+        return TrialRecord(int(d["trial"]), int(d["generation"]), str(d["score_kind"]),
+                           float(d["wall_time"]), result,
+                           {k: v for k, v in d.items() if k not in LINE_FIELDS})
+    except (ValueError, KeyError, TypeError) as e:
+        raise ValueError(f"{file}: line {lineno} is not a trial: {e}") from e
 
 
 def write_fsynced(fd: int, data: bytes) -> None:

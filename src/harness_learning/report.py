@@ -75,15 +75,19 @@ class RunSummary:
     initial: PathRuns
     best: PathRuns
     learning_time: float  # [s] from the first trial's start to the last trial's end
+    evaluated: bool = False  # initial and best are the evaluation runs after learning
 
     @property
     def successes(self) -> list[TrialRecord]:
         return [t for t in self.trials if t.result.ok]
 
 
-def summarise(trials: Sequence[TrialRecord]) -> RunSummary:
+def summarise(trials: Sequence[TrialRecord],
+              evaluations: Sequence[TrialRecord] = ()) -> RunSummary:
     """Group the trials by path; the initial path is the first trial's, the best the
-    all-successful path of highest mean score (the GA's rule)."""
+    all-successful path of highest mean score (the GA's rule). With evaluation runs
+    (evaluation.jsonl, :meth:`LearningLoop.evaluate`) the initial and the result are those
+    runs: the initial path's and the learned path's re-runs after learning."""
     if not trials:
         raise ValueError("the run directory has no finished trial to report")
     groups: dict[str, PathRuns] = {}
@@ -95,7 +99,19 @@ def summarise(trials: Sequence[TrialRecord]) -> RunSummary:
     best = max(candidates, key=lambda g: g.mean_score) if candidates else initial
     first = trials[0]
     start = first.wall_time - _trial_time(first)
-    return RunSummary(list(trials), initial, best, trials[-1].wall_time - start)
+    for role in ("initial", "result"):
+        runs = [e for e in evaluations if e.extra.get("role") == role]
+        if role == "initial" and runs:
+            initial = PathRuns(runs[0].result.path, runs)
+        elif runs:
+            best = PathRuns(runs[0].result.path, runs)
+    return RunSummary(list(trials), initial, best, trials[-1].wall_time - start,
+                      evaluated=bool(evaluations))
+
+
+def summarise_run(memory: RunMemory) -> RunSummary:
+    """:func:`summarise` of a run directory's trials and evaluation runs (read only)."""
+    return summarise(memory.read_trials(repair=False), memory.read_evaluations(repair=False))
 
 
 def _trial_time(t: TrialRecord) -> float:
@@ -257,7 +273,7 @@ def _hms(seconds: float) -> str:
 def write_report(run_dir: str | FsPath, out_dir: str | FsPath | None = None) -> list[FsPath]:
     """Write the PNG panels and report.md; returns the files written."""
     memory = RunMemory(run_dir)
-    s = summarise(memory.read_trials(repair=False))
+    s = summarise_run(memory)
     out = FsPath(out_dir) if out_dir is not None else memory.run_dir
     out.mkdir(parents=True, exist_ok=True)
     written: list[FsPath] = []
@@ -290,7 +306,8 @@ def write_report(run_dir: str | FsPath, out_dir: str | FsPath | None = None) -> 
         f"Trials: {len(s.trials)} ({len(s.successes)} successful, "
         f"{len(s.trials) - len(s.successes)} failed) in {gens} generations  ",
         f"|score| lowered by {reduction:.1f} % (initial {s_init:.4g}, result {s_best:.4g}, "
-        f"means over successful runs)", "",
+        f"means over successful runs"
+        + (" of the evaluation after learning)" if s.evaluated else " during learning)"), "",
         table(s), "",
         "![fig 6.5](fig_6_5.png)", "",
     ])

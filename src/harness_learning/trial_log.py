@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -100,3 +101,18 @@ def progress_line(k: int, budget: int, done_here: int, elapsed: float, clock: Tr
     share = 100.0 * clock.own / clock.total if clock.total > 0 else 0.0
     return (f"progress {k}/{budget} ({100.0 * k / budget:.0f} %): elapsed {_duration(elapsed)}, "
             f"{mean:.1f} s/trial, ETA {_duration(eta)}, supervisor overhead {share:.2f} %")
+
+
+def evaluation_line(records: Sequence[Any]) -> str:
+    """"initial -345.1 (2/2 ok), result -140.3 (2/2 ok): |score| lowered by 59.3 %": the
+    means over the successful evaluation runs (memory.TrialRecord, extra["role"])."""
+    means: dict[str, float | None] = {}
+    parts = []
+    for role in ("initial", "result"):
+        runs = [r.result for r in records if r.extra.get("role") == role]
+        ok = [r.score for r in runs if r.ok]
+        means[role] = float(np.mean(ok)) if ok else None
+        parts.append(f"{role} {_fmt(means[role], '.1f')} ({len(ok)}/{len(runs)} ok)")
+    first, last = means["initial"], means["result"]
+    cut = None if first is None or last is None or first == 0.0 else 100.0 * (1.0 - last / first)
+    return ", ".join(parts) + f": |score| lowered by {_fmt(cut, '.1f')} %"

@@ -12,7 +12,13 @@ from test_path import TASK
 
 from harness_learning import scoring
 from harness_learning.learners import LearnerConfig, from_state
-from harness_learning.learning_loop import LearningLoop, TrialOutcome, start_learner, trial_result
+from harness_learning.learning_loop import (
+    EVALUATION_INDEX,
+    LearningLoop,
+    TrialOutcome,
+    start_learner,
+    trial_result,
+)
 from harness_learning.memory import RunMemory
 from harness_learning.path import task_from_dict
 
@@ -197,3 +203,54 @@ def test_a_trial_cut_short_by_an_interruption_is_not_recorded(tmp_path):
     stop["now"] = False
     assert loop.run() == {"shutdown": True}  # the fifth perform is interrupted
     assert len(cell.performed) == 5 and len(lines(tmp_path / "run")) == 4
+
+
+def test_evaluation_reruns_the_initial_and_the_learned_path_outside_the_budget(tmp_path):
+    memory = RunMemory(tmp_path / "run")
+    learner = start_learner(memory, T, CONFIG, resume=False, budget=8)
+    cell = FakeCell()
+    loop = LearningLoop(learner, cell, memory, T)
+    loop.run()
+    told, best = learner.trials, learner.result.path
+    records = loop.evaluate(2)
+    assert [r.extra["role"] for r in records] == ["initial", "result"] * 2
+    assert [k for k, _ in cell.performed[8:]] == [EVALUATION_INDEX + k for k in range(4)]
+    assert all(np.array_equal(r.result.path.positions,
+                              (T.initial_path if r.extra["role"] == "initial" else best).positions)
+               for r in records)
+    assert learner.trials == told and len(lines(tmp_path / "run")) == 8
+    # Done already: nothing is performed again; a larger count performs only the rest.
+    assert len(loop.evaluate(2)) == 4 and len(cell.performed) == 12
+    assert len(loop.evaluate(3)) == 6 and len(cell.performed) == 14
+
+
+def test_an_interrupted_evaluation_resumes_where_it_stopped(tmp_path):
+    memory = RunMemory(tmp_path / "run")
+    learner = start_learner(memory, T, CONFIG, resume=False, budget=4)
+    cell = FakeCell()
+    LearningLoop(learner, cell, memory, T).run()
+    loop = LearningLoop(learner, cell, memory, T,
+                        interrupted=lambda: len(cell.performed) == 7)
+    assert len(loop.evaluate(2)) == 2  # the third run is cut short and not recorded
+    memory = RunMemory(tmp_path / "run")
+    learner = start_learner(memory, T, CONFIG, resume=True)
+    again = LearningLoop(learner, cell, memory, T)
+    records = again.evaluate(2)
+    assert [r.trial for r in records] == [0, 1, 2, 3]
+    assert [k for k, _ in cell.performed[-2:]] == [EVALUATION_INDEX + 2, EVALUATION_INDEX + 3]
+
+
+def test_evaluation_runs_of_another_path_are_refused(tmp_path):
+    memory = RunMemory(tmp_path / "run")
+    learner = start_learner(memory, T, CONFIG, resume=False, budget=4)
+    cell = FakeCell()
+    loop = LearningLoop(learner, cell, memory, T)
+    loop.run()
+    first = loop.evaluate(1)[0]
+    memory.evaluation_file.write_bytes(memory.evaluation_file.read_bytes().splitlines(True)[0])
+    k = T.initial_path.mutable_indices[0]
+    moved = T.initial_path.moved(k, T.initial_path.positions[k] + 0.001)
+    other = trial_result(moved, cell.perform(moved, 9), "peak_mean_variance")
+    memory.append_evaluation(other, "result", first.score_kind)
+    with pytest.raises(ValueError, match="line 2 is a run of another path than the result"):
+        loop.evaluate(1)

@@ -133,3 +133,28 @@ def test_report_command_line_names_a_bad_trial_line(tmp_path):
     out = run_report(str(tmp_path))
     assert out.returncode == 1 and "Traceback" not in out.stderr
     assert "trials.jsonl: line 1" in out.stderr, out.stderr
+
+
+def test_the_table_takes_its_rows_from_the_evaluation_runs_when_there_are_some(run_dir,
+                                                                             tmp_path):
+    import shutil
+
+    copy = tmp_path / "spc1"
+    shutil.copytree(run_dir, copy)
+    m = RunMemory(copy)
+    trials = m.read_trials()
+    s = report.summarise(trials)
+    rng = np.random.default_rng(1)
+    for role, path in (("initial", s.initial.path), ("result", s.best.path)) * 3:
+        m.append_evaluation(synthetic_result(path, "peak_mean_variance", noise=rng), role,
+                            "peak_mean_variance")
+    evaluated = report.summarise_run(m)
+    assert evaluated.evaluated and not s.evaluated
+    assert [len(evaluated.initial.records), len(evaluated.best.records)] == [3, 3]
+    assert evaluated.best.path == s.best.path
+    rows = report.table(evaluated).splitlines()
+    assert rows[2].startswith("| initial | 3/3 |") and rows[3].startswith("| result | 3/3 |")
+    evaluation_scores = [e.result.score for e in m.read_evaluations()[1::2]]
+    assert evaluated.best.mean_ok_score == pytest.approx(np.mean(evaluation_scores))
+    report.write_report(copy)
+    assert "of the evaluation after learning" in (copy / "report.md").read_text()

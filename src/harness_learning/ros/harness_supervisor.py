@@ -443,7 +443,8 @@ def _base_params() -> tuple[str, str, bool, SupervisorParams]:
         raise ValueError(f"harness_supervisor parameter ~resume must be true or false, "
                          f"got {resume!r}")
     keys = ("learner_config", "camera_config", "budget", "seed", "sim", "grasp_service",
-            "release_service", "use_move_to", "server_wait", "population", "elite", "learner")
+            "release_service", "use_move_to", "server_wait", "population", "elite", "learner",
+            "evaluation_runs")
     values = {k: p(f"~{k}") for k in keys if rospy.has_param(f"~{k}")}
     base = SupervisorParams(task_file="-", run_dir=root, report=True, linger=False, **values)
     return config, root, resume, base

@@ -39,6 +39,7 @@ from harness_learning.ros.supervisor_params import SupervisorParams
 from harness_learning.trial_log import (
     TrialClock,
     best_score,
+    evaluation_line,
     initial_score,
     progress_line,
     trial_line,
@@ -124,10 +125,20 @@ class Supervisor:
                                     time.monotonic() - self._started, clock))
 
     def run(self) -> dict:
-        """Learn until saturation, budget or shutdown; returns the stop reasons."""
+        """Learn until saturation, budget or shutdown, then the evaluation runs (a resume
+        does the ones missing); returns the stop reasons."""
         self.publish_markers()
         self._started = time.monotonic()
-        return self.loop.run()
+        reasons = self.loop.run()
+        if "shutdown" in reasons or not self.params.evaluation_runs:
+            return reasons
+        n = self.params.evaluation_runs
+        rospy.loginfo("evaluation: the initial and the learned path, %d runs each", n)
+        runs = self.loop.evaluate(n)
+        if rospy.is_shutdown():
+            return {**reasons, "shutdown": True}
+        rospy.loginfo("evaluation: %s", evaluation_line(runs))
+        return reasons
 
     def write_report(self) -> None:
         from harness_learning import report

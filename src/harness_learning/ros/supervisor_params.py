@@ -23,7 +23,9 @@ class SupervisorParams:
     config/learner.yaml; camera_config: config/camera.yaml (clip regions);
     budget: trial budget (0: the learner config's, or on resume the run's); seed, population,
     elite, learner (the kind: ga, cmaes, bo or random): learner overrides for a fresh run
-    (-1 / 0 / "": the config's; learner_overrides()); resume: continue the run
+    (-1 / 0 / "": the config's; learner_overrides()); evaluation_runs: after learning, the
+    initial and the learned path are each run this many times more (evaluation.jsonl, the
+    report's rows; 0: none); resume: continue the run
     in run_dir; warm_start: a run directory of the same task (e.g. learn_offline's) whose best
     path and final search step × warm_start_factor a new run starts from ("" : none; ignored
     on resume; harness_learning.warm_start); sim: the simulation cell (restore by
@@ -57,6 +59,7 @@ class SupervisorParams:
     population: int = 0
     elite: int = 0
     learner: str = ""
+    evaluation_runs: int = 0
     resume: bool = False
     warm_start: str = ""
     warm_start_factor: float = 1.0
@@ -95,7 +98,8 @@ class SupervisorParams:
             if not getattr(self, name):
                 raise ValueError(f"supervisor parameter ~{name} must be set, got empty")
         for name, low in (("budget", 0), ("seed", -1), ("population", 0), ("elite", 0),
-                          ("mask_attempts", 1), ("max_retries", 0)):
+                          ("mask_attempts", 1), ("max_retries", 0),
+                          ("evaluation_runs", 0)):
             if getattr(self, name) < low:
                 raise ValueError(f"supervisor parameter ~{name} must be an integer >= {low}, "
                                  f"got {getattr(self, name)!r}")
