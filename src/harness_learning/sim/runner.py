@@ -13,14 +13,17 @@ that moves (harness_learning.sim.state); `noise_seed` restarts the sensor noise 
 
 `Runner` also prepares the named world states the sub-paths start from: the six tasks form a
 chain (spc1, spc2, tpc1, tpc2, epc1, epc2) in which each task's ``initial_state`` is the
-``<previous>_done`` state saved right after the previous task's initial path, with the bundle
-still grasped. Frames: positions in ``panda_link0``; quaternions (x, y, z, w). Units: m, rad, s, N.
+``<previous>_done`` state saved right after the previous task's path, with the bundle still
+grasped. That path is the task's initial path, or the one given for it in ``done_paths`` (a
+harness learning offline gives the earlier sub-paths' *learned* paths: each sub-path then starts
+where the learned paths before it leave the world, as in harness.launch).
+Frames: positions in ``panda_link0``; quaternions (x, y, z, w). Units: m, rad, s, N.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -132,8 +135,12 @@ class Runner:
     """Executes paths and tasks in `world` (a `harness_learning.sim.World`)."""
 
     def __init__(self, world: Any, robot: RobotConfig | None = None,
-                 tasks_dir: str | Path | None = None) -> None:
-        """robot: the robot config (default: the world's, read once with it)."""
+                 tasks_dir: str | Path | None = None,
+                 done_paths: Mapping[str, np.ndarray] | None = None) -> None:
+        """robot: the robot config (default: the world's, read once with it). done_paths:
+        {task: positions (M, 3) [m] in panda_link0, the first the task's start}, the path
+        whose execution from the task's start state is its ``<task>_done`` state (default, and
+        for every task not named: the task's initial path); see :meth:`set_done_paths`."""
         self.world = world
         robot = robot or world.robot
         self.config = robot.server
@@ -142,6 +149,8 @@ class Runner:
         self._states: set[str] = set()
         self._tasks: dict[str, Any] = {}
         self._plans: dict[tuple, Plan] = {}  # the latest PLAN_CACHE plans, oldest first
+        self._done_paths: dict[str, np.ndarray] = {}
+        self.set_done_paths(done_paths or {})
 
     # --- single motions -------------------------------------------------------------------
     def plan(self, positions: np.ndarray, orientation: Sequence[float], speed: float) -> Plan:
@@ -261,9 +270,21 @@ class Runner:
         """Puts the world into task `name`'s start state: its initial_state (the earlier
         sub-paths' bundles routed), the fingers at its start holding its cable.
 
-        The states are built once per world (running the earlier tasks' initial paths) and
-        saved as ``<task>_start`` / ``<task>_done``; every call ends with the start state
-        restored (a restored state's sensor readings are of its positions).
+        The states are built once per world (running the earlier tasks' :meth:`done_path`:
+        their initial paths unless done_paths names them) and saved as ``<task>_start`` /
+        ``<task>_done``; every call ends with the start state restored (a restored state's
+        sensor readings are of its positions).
+
+        A sub-path 2 starts in its sub-path 1's ``_done`` state (fingers closed); any other
+        task whose fingers are not at its start holding its cable (a new cable's sub-path 1)
+        gets :meth:`approach_and_grasp` (let go, lift, above the start, down, close).
+        harness.launch's supervisor (HarnessSupervisor.start_state / grasp_at_start) does the
+        same with the robot's motions: release, MoveTo above the start (with its lift), a
+        straight move down at its move speed, the grasp service; where that grasp misses a
+        bundle moved by the cables routed before, it closes the fingers where the bundle lies
+        (within 10 mm) and carries it to the start. The runner instead moves at FREE_SPEED and
+        turns the fingers to a bundle lying more than GRASP_ALIGN_ANGLE off the clip's channel
+        (:meth:`_grasp_orientation`); a grasp of another cable fails.
         """
         start_state = f"{name}_start"
         if start_state in self._states:
@@ -278,7 +299,7 @@ class Runner:
         start = np.asarray(task.start, dtype=float)
         if not (self.world.grasped == task.cable
                 and np.linalg.norm(self.tcp_position() - start) < START_TOLERANCE):
-            self._approach_and_grasp(task)
+            self.approach_and_grasp(task)
         self.world.save_state(start_state)
         self._states.add(start_state)
         self.restore(start_state)  # the first trial starts as every later one: restored
@@ -299,28 +320,66 @@ class Runner:
         """One trial of task `name`: prepares its start state and executes its initial path
         (or positions (M, 3) [m], the first the task's start) with noise_seed.
 
-        After a successful initial path the world is saved as ``<name>_done`` (still grasped).
+        After a successful run of the task's :meth:`done_path` (its initial path, positions
+        None, unless done_paths names another) the world is saved as ``<name>_done`` (still
+        grasped).
         """
         task = self.task(name)
         self.prepare(name)
-        own = positions is None
-        points = task_positions(task) if own else np.asarray(positions, dtype=float)
+        points = task_positions(task) if positions is None else np.asarray(positions, float)
         result = self.execute(points, task.orientation, task.speed, settle=settle,
                               force_limit=force_limit, noise_seed=noise_seed)
-        if own and result.success:
+        done = positions is None if name not in self._done_paths else np.array_equal(
+            points, self._done_paths[name])
+        if result.success and done:
             self.world.save_state(f"{name}_done")
             self._states.add(f"{name}_done")
         return result
+
+    def done_path(self, name: str) -> np.ndarray:
+        """(M, 3) [m] the path whose run from task `name`'s start is its ``<name>_done``
+        state: the one done_paths gives, else the task's initial path."""
+        if name in self._done_paths:
+            return self._done_paths[name]
+        return task_positions(self.task(name))
+
+    def set_done_paths(self, done_paths: Mapping[str, np.ndarray]) -> None:
+        """Replace the done paths (see ``__init__``; tasks not named: initial paths). The
+        named states that may depend on a changed one are dropped and built again when
+        needed: only the states of the tasks before the first changed one in TASK_ORDER and
+        that task's ``_start`` stay (a task prepared by its file's path is dropped too).
+        ValueError naming the task for an unknown task or positions not (M >= 2, 3) finite
+        [m]."""
+        new: dict[str, np.ndarray] = {}
+        for name, positions in done_paths.items():
+            if name not in TASK_ORDER:
+                raise ValueError(f"done_paths: task {name!r} is not one of {TASK_ORDER}")
+            points = np.array(positions, dtype=float)
+            if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2 \
+                    or not np.all(np.isfinite(points)):
+                raise ValueError(f"done_paths[{name!r}]: expected finite positions (M >= 2, 3) "
+                                 f"[m], got shape {points.shape}")
+            points.setflags(write=False)
+            new[name] = points
+        changed = [k for k, name in enumerate(TASK_ORDER)
+                   if not np.array_equal(new.get(name, np.zeros(0)),
+                                         self._done_paths.get(name, np.zeros(0)))]
+        self._done_paths = new
+        if changed:
+            first = changed[0]
+            self._states &= {f"{TASK_ORDER[first]}_start"} | {
+                f"{name}_{kind}" for name in TASK_ORDER[:first] for kind in ("start", "done")}
 
     def _ensure_state(self, state: str) -> None:
         if state in self._states:
             return
         for name in TASK_ORDER:
             if f"{name}_done" == state:
-                result = self.run_task(name)
+                which = "given" if name in self._done_paths else "initial"
+                result = self.run_task(name, positions=self._done_paths.get(name))
                 if not result.success:
-                    raise RuntimeError(f"preparing state {state!r}: task {name}'s initial path "
-                                       f"failed: {result.message}")
+                    raise RuntimeError(f"preparing state {state!r}: task {name}'s {which} "
+                                       f"path failed: {result.message}")
                 return
         raise ValueError(f"initial_state {state!r} is not '<task>_done' of a task in "
                          f"{TASK_ORDER}")
@@ -342,8 +401,10 @@ class Runner:
         turn = quaternion_from_axis_angle((0.0, 0.0, 1.0), delta)
         return quaternion_multiply(turn, np.asarray(task.orientation, dtype=float))
 
-    def _approach_and_grasp(self, task: Any) -> None:
-        """Releases what is held, lifts, moves above the task's start, descends and grasps."""
+    def approach_and_grasp(self, task: Any) -> None:
+        """Releases what is held, lifts, moves above the task's start, descends and grasps
+        (turned to the bundle, see :meth:`_grasp_orientation`); RuntimeError when the fingers
+        hold another cable or none."""
         world = self.world
         start = np.asarray(task.start, dtype=float)
         above = start + np.array([0.0, 0.0, APPROACH_HEIGHT])

@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path as FsPath
 from typing import Any
 
@@ -40,12 +40,27 @@ def trial_noise_seed(run_seed: int, trial_index: int) -> int:
     return int(run_seed) * NOISE_SEED_STRIDE + int(trial_index)
 
 
+#: done_paths of a WorldSpec: ((task, ((x, y, z), ...)), ...) [m] in panda_link0, hashable.
+DonePaths = tuple[tuple[str, tuple[tuple[float, float, float], ...]], ...]
+
+
+def done_paths_spec(paths: Mapping[str, Any]) -> DonePaths:
+    """{task: positions (M, 3) [m]} as WorldSpec.done_paths (plain floats, sorted by task)."""
+    return tuple((str(name), tuple((float(x), float(y), float(z))
+                                   for x, y, z in np.asarray(points, dtype=float).reshape(-1, 3)))
+                 for name, points in sorted(paths.items()))
+
+
 @dataclass(frozen=True)
 class WorldSpec:
     """What every worker builds: board_file (board.yaml) changed by board_overrides (see
     harness_learning.sim.offline.board_overrides), the task (a name in tasks_dir or a .yaml path),
     the sensor noise on or off, world_seed (the world's own noise stream while the start
-    states are built)."""
+    states are built), done_paths (:func:`done_paths_spec`: the path of each named earlier
+    task whose run builds its ``<task>_done`` state, e.g. the learned paths of the sub-paths
+    learned before in a harness; tasks not named: their initial paths; see
+    harness_learning.sim.runner.Runner). Picklable, hashable; two specs are equal only with
+    the same done paths, so a worker rebuilds its start state when they change."""
 
     board_file: str
     task: str
@@ -53,6 +68,7 @@ class WorldSpec:
     board_overrides: tuple[str, ...] = ()
     noise: bool = True
     world_seed: int = 0
+    done_paths: DonePaths = ()
 
     def board(self) -> Any:
         """The BoardConfig (overrides applied); raises naming the bad key or value."""
@@ -60,6 +76,17 @@ class WorldSpec:
 
         raw = yaml.safe_load(FsPath(self.board_file).read_text())
         return board_config_from_dict(apply_overrides(raw, self.board_overrides))
+
+    def done_positions(self) -> dict[str, np.ndarray]:
+        """{task: positions (M, 3) [m]} of done_paths (Runner's done_paths)."""
+        return {name: np.array(points, dtype=float) for name, points in self.done_paths}
+
+    def same_world(self, other: WorldSpec | None) -> bool:
+        """True when `other` builds the same world (board, overrides, tasks, noise, seed):
+        only its task and done paths may differ, so a worker keeps its world and its states
+        that the changed done paths do not touch (Runner.set_done_paths)."""
+        return other is not None and replace(other, task=self.task,
+                                             done_paths=self.done_paths) == self
 
 
 @dataclass(frozen=True)
@@ -79,12 +106,23 @@ class _Worker:
 
 
 def setup_worker(spec: WorldSpec) -> None:
-    """Build this process' world and its task's start state (a worker's initializer)."""
+    """Build this process' world and its task's start state (a worker's initializer). A
+    worker whose world is spec's (:meth:`WorldSpec.same_world`: only the task or the done
+    paths changed, as from one sub-path of a harness to the next) keeps it and the named
+    states that stay valid; the rest is built again (Runner.set_done_paths). Either way the
+    start state is the same: states are built from restored states, and the sensor noise,
+    the only part of a world's history they could see, moves no body (a force-limit stop
+    while a state is built fails it with an error, it does not change it)."""
     from harness_learning.sim import World
     from harness_learning.sim.runner import Runner
 
-    world = World(spec.board(), seed=spec.world_seed, noise=spec.noise)
-    runner = Runner(world, tasks_dir=spec.tasks_dir)
+    if spec.same_world(_Worker.spec):
+        runner = _Worker.runner
+        runner.set_done_paths(spec.done_positions())
+    else:
+        world = World(spec.board(), seed=spec.world_seed, noise=spec.noise)
+        runner = Runner(world, tasks_dir=spec.tasks_dir, done_paths=spec.done_positions())
+    _Worker.spec = None  # a failure below leaves no half-built world behind as spec's
     runner.prepare(spec.task)
     _Worker.spec, _Worker.runner = spec, runner
 
