@@ -100,7 +100,7 @@ def test_a_worker_killed_mid_trial_costs_that_trial_only() -> None:
 
 @pytest.mark.parametrize("argv, message", [
     (["--workers", "0"], "--workers must be >= 1"),
-    (["--harness"], "not available yet"),
+    (["--stop-after", "2"], "--stop-after is for --harness"),
     (["--board-override", "fingers.pad_frictoin*=1.3"], "pad_frictoin"),
 ])
 def test_bad_arguments_are_refused_naming_them(tmp_path: FsPath, capsys, argv, message) -> None:

@@ -1,8 +1,19 @@
-"""learn_offline: learn one sub-path in the simulated world directly, without ROS, in parallel.
+"""learn_offline: learn a sub-path, or a whole harness, in the simulated world without ROS.
 
     rosrun harness_learning learn_offline --task spc1 --workers N --run-dir DIR --budget B \\
         --seed S [--resume] [--warm-start SIM_RUN_DIR [--warm-start-factor F]] \\
         [--board-override fingers.pad_friction*=1.3 ...] [--backend process|ray]
+    rosrun harness_learning learn_offline --harness [--harness-config config/harness.yaml] \\
+        --run-dir DIR --workers N --budget B --seed S [--resume] [--stop-after K]
+
+``--harness`` (issue 13, :mod:`harness_learning.sim.offline.harness`, whose ``main`` is the
+command's entry point and hands a single task to :func:`main` here): the six sub-paths of
+the harness config learned in order, each from the state the earlier sub-paths' learned paths
+leave, then the final run (each cable's learned sub-paths joined, cable after cable, every
+insertion so far checked); DIR has harness.launch's layout (harness.yaml, harness_state.json,
+DIR/<task>/, final/final.jsonl, report.md), so ``rosrun harness_learning report DIR`` and
+``--resume`` work on it. Exit status 0 only when every insertion of the final run is
+confirmed; 3 when --stop-after stopped it (--resume continues).
 
 The same learner (config/learner.yaml), score, memory and report as the supervisor
 (harness_learning.learning_loop): each generation's open candidates (the learner's ask) are
@@ -23,15 +34,23 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable, Mapping
 from pathlib import Path as FsPath
 from typing import Any
+
+import numpy as np
 
 from harness_learning import path as hl_path
 from harness_learning.learners import load_learner_config
 from harness_learning.learning_loop import LearningLoop, Trial, start_learner
 from harness_learning.memory import RunMemory
 from harness_learning.sim.offline.pool import WorkerPool
-from harness_learning.sim.offline.world_cell import WorldCell, WorldSpec, setup_worker
+from harness_learning.sim.offline.world_cell import (
+    WorldCell,
+    WorldSpec,
+    done_paths_spec,
+    setup_worker,
+)
 from harness_learning.trial_log import (
     TrialClock,
     best_score,
@@ -47,11 +66,14 @@ CONFIG = PACKAGE_ROOT / "config"
 
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="learn_offline", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--task", required=True, help="task name (config/tasks/NAME.yaml) or file")
-    ap.add_argument("--run-dir", required=True, help="the run directory (learn.launch's format)")
+    ap.add_argument("--task", default="", help="task name (config/tasks/NAME.yaml) or file; "
+                    "required without --harness")
+    ap.add_argument("--run-dir", required=True, help="the run directory (learn.launch's "
+                    "format; --harness: harness.launch's)")
     ap.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     ap.add_argument("--budget", type=int, default=0,
-                    help="[trials] 0: the learner config's (resume: the run's)")
+                    help="[trials] 0: the learner config's (resume: the run's); --harness: "
+                    "per sub-path")
     ap.add_argument("--seed", type=int, default=-1,
                     help="learner and sensor-noise seed (-1: the learner config's)")
     ap.add_argument("--population", type=int, default=0, help="0: the learner config's")
@@ -74,7 +96,12 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--no-noise", action="store_true", help="simulated sensor without noise")
     ap.add_argument("--no-report", action="store_true", help="do not write the report")
     ap.add_argument("--harness", action="store_true",
-                    help="a whole harness (issue 13): not available yet")
+                    help="learn a whole harness (its sub-paths in order, then the final run)")
+    ap.add_argument("--harness-config", default=str(CONFIG / "harness.yaml"),
+                    help="--harness: the harness config (default config/harness.yaml)")
+    ap.add_argument("--stop-after", type=int, default=0, metavar="K",
+                    help="--harness: stop at the end of the generation in which this call's "
+                    "K-th trial finishes (0: never); --resume continues")
     return ap
 
 
@@ -90,19 +117,17 @@ def make_pool(backend: str, workers: int, spec: WorldSpec, ray_address: str = ""
 class OfflineLearning:
     """The run of `args` (parsed by :func:`parser`): learner, memory, cell, loop."""
 
-    def __init__(self, args: argparse.Namespace) -> None:
+    def __init__(self, args: argparse.Namespace,
+                 done_paths: Mapping[str, np.ndarray] | None = None) -> None:
+        """done_paths: {earlier task: positions (M, 3) [m]} whose runs build the start state
+        (WorldSpec.done_paths; default: the earlier tasks' initial paths)."""
         if args.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
-        if args.harness:
-            raise ValueError("--harness: learning a whole harness offline is not available "
-                             "yet (issue 13)")
+        if not args.task:
+            raise ValueError("--task is required (or --harness for a whole harness)")
         self.args = args
         self.task = hl_path.load_task(_task_file(args.task, args.tasks_dir))
-        self.spec = WorldSpec(board_file=str(args.board),
-                              task=str(_task_file(args.task, args.tasks_dir)),
-                              tasks_dir=args.tasks_dir,
-                              board_overrides=tuple(args.board_override),
-                              noise=not args.no_noise)
+        self.spec = self.world_spec(args, done_paths or {})
         self.spec.board()  # a bad board file or override is refused before the run starts
         self.memory = RunMemory(args.run_dir)
         config = load_learner_config(args.learner_config, seed=None if args.seed < 0 else
@@ -119,6 +144,16 @@ class OfflineLearning:
         self.seed = self.learner.config.seed
         self._started = time.monotonic()
         self._done_at_start = self.learner.trials
+        self.interrupted: Callable[[], bool] = lambda: False  # asked around each generation
+
+    @staticmethod
+    def world_spec(args: argparse.Namespace, done_paths: Mapping[str, np.ndarray]) -> WorldSpec:
+        """The workers' world: the board with its overrides, the task, the done paths."""
+        return WorldSpec(board_file=str(args.board),
+                         task=str(_task_file(args.task, args.tasks_dir)),
+                         tasks_dir=args.tasks_dir,
+                         board_overrides=tuple(args.board_override),
+                         noise=not args.no_noise, done_paths=done_paths_spec(done_paths))
 
     def describe(self) -> str:
         c = self.learner.config
@@ -144,7 +179,7 @@ class OfflineLearning:
         """Learn with `pool`'s workers until the learner stops; the stop reasons."""
         cell = WorldCell(self.spec, pool, self.seed)
         self.loop = LearningLoop(self.learner, cell, self.memory, self.task,
-                                 on_trial=self.on_trial)
+                                 on_trial=self.on_trial, interrupted=self.interrupted)
         self._started = time.monotonic()
         return self.loop.run()
 
@@ -157,6 +192,14 @@ def _task_file(task: str, tasks_dir: str) -> FsPath:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    if args.harness:  # the command's entry point dispatches it; this is the one-task part
+        print("learn_offline: --harness is learned by harness_learning.sim.offline.harness.main "
+              "(the learn_offline command)", file=sys.stderr)
+        return 1
+    if args.stop_after:
+        print("learn_offline: --stop-after is for --harness (one task: --budget)",
+              file=sys.stderr)
+        return 1
     try:
         learning = OfflineLearning(args)
         print(learning.describe(), flush=True)
