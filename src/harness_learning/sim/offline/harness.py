@@ -117,7 +117,6 @@ class OfflineHarness:
         self.seed = load_learner_config(args.learner_config,
                                         seed=None if args.seed < 0 else args.seed).seed
         self.trials_run = 0  # learning trials finished by this call
-        self.specs: dict[str, WorldSpec] = {}  # the world of each sub-path learned by this call
 
     def stop_requested(self) -> bool:
         """True once this call's trials reach --stop-after (0: never)."""
@@ -154,7 +153,6 @@ class OfflineHarness:
                       ")", flush=True)
                 learning = OfflineSubPath(self._sub_args(sub, step.resume), self, sub)
                 print(learning.describe(), flush=True)
-                self.specs[sub.name] = learning.spec
                 if pool is None:
                     pool = stack.enter_context(make_pool(self.args.backend, self.args.workers,
                                                          learning.spec, self.args.ray_address))
