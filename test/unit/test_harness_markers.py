@@ -7,6 +7,7 @@ from pathlib import Path as FsPath
 
 import numpy as np
 import pytest
+import yaml
 from visualization_msgs.msg import Marker
 
 from harness_learning import harness
@@ -97,12 +98,13 @@ def test_the_final_run_highlights_the_cable_and_the_done_harness_all(tmp_path):
     lines = hm.harness_lines(plan, hdir, state)
     routed = by_key(hm.harness_marker_array(lines, ["tpc1", "tpc2"]))
     widths = {n: routed[(n, hm.LEARNED_ID)].scale.x for n in NAMES}
-    assert widths == {n: hm.HIGHLIGHT_WIDTH if n.startswith("tpc") else hm.DIM_WIDTH
-                      for n in NAMES}
+    assert widths == {n: hm.LEARNED_SCALE * (hm.HIGHLIGHT_WIDTH if n.startswith("tpc")
+                                             else hm.DIM_WIDTH) for n in NAMES}
     done = by_key(hm.harness_marker_array(lines))
     assert len(done) == 3 * len(NAMES)
-    assert {m.scale.x for m in done.values() if m.type == Marker.LINE_STRIP} == {
-        hm.HIGHLIGHT_WIDTH}
+    assert {(m.id, m.scale.x) for m in done.values() if m.type == Marker.LINE_STRIP} == {
+        (hm.INITIAL_ID, hm.HIGHLIGHT_WIDTH),
+        (hm.LEARNED_ID, hm.LEARNED_SCALE * hm.HIGHLIGHT_WIDTH)}
 
 
 def test_an_unknown_highlight_is_refused_naming_it(tmp_path):
@@ -110,3 +112,19 @@ def test_an_unknown_highlight_is_refused_naming_it(tmp_path):
     hdir, state = learned_dir(tmp_path, plan, [])
     with pytest.raises(ValueError, match=r"highlight 'xpc1' is not a sub-path"):
         hm.harness_marker_array(hm.harness_lines(plan, hdir, state), ["xpc1"])
+
+
+def test_the_harness_rviz_config_shows_the_board_the_robot_and_every_sub_path():
+    from harness_learning.ros.harness_supervisor import PATHS_TOPIC
+
+    config = yaml.safe_load((ROOT / "rviz" / "harness.rviz").read_text())
+    displays = config["Visualization Manager"]["Displays"]
+    assert "rviz/RobotModel" in [d["Class"] for d in displays]
+    arrays = {d["Marker Topic"]: d for d in displays if d["Class"] == "rviz/MarkerArray"}
+    assert arrays["/harness/board"]["Enabled"] is True
+    paths = arrays[PATHS_TOPIC]
+    assert paths["Enabled"] is True
+    assert sorted(paths["Namespaces"]) == sorted(harness.load_plan(CONFIG).names)
+    assert all(paths["Namespaces"].values())
+    launch = (ROOT / "launch" / "harness.launch").read_text()
+    assert "rviz/harness.rviz" in launch

@@ -6,10 +6,11 @@ start; all in namespace ``<task>`` (ids :data:`INITIAL_ID`, :data:`LEARNED_ID`,
 :data:`LABEL_ID`), so rviz can show or hide each sub-path. The sub-paths being worked on (the
 one being learned; in the final run the two of the cable being routed) are highlighted (thicker,
 opaque), the others dimmed (thin, translucent); with nothing highlighted (the harness done) all
-are drawn highlighted. The colours are those of /harness/paths
-(:mod:`harness_learning.ros.path_markers`: initial red, best/learned green). Every message holds
-the whole harness after a DELETEALL, so a late or a restarted rviz sees all of it. Positions [m]
-in each task's frame (panda_link0).
+are drawn highlighted. As on /harness/paths the learned line is a little wider than the initial
+one and drawn after it, so it stays visible where the two coincide. The colours are those of
+/harness/paths (:mod:`harness_learning.ros.path_markers`: initial red, best/learned green).
+Every message holds the whole harness after a DELETEALL, so a late or a restarted rviz sees all
+of it. Positions [m] in each task's frame (panda_link0).
 """
 
 from __future__ import annotations
@@ -25,8 +26,9 @@ from harness_learning import harness
 from harness_learning.ros.path_markers import GREEN, RED, line_strip
 
 INITIAL_ID, LEARNED_ID, LABEL_ID = 0, 1, 2
-HIGHLIGHT_WIDTH = 0.005  # [m] line width of the highlighted sub-paths
-DIM_WIDTH = 0.0015  # [m] line width of the others
+HIGHLIGHT_WIDTH = 0.004  # [m] initial path's line width of the highlighted sub-paths
+DIM_WIDTH = 0.0015  # [m] initial path's line width of the others
+LEARNED_SCALE = 1.5  # the learned path's line this much wider (drawn after: on top)
 DIM_ALPHA = 0.3  # opacity of the others' lines and labels
 LABEL_HEIGHT = 0.018  # [m] text height (highlighted; dimmed: 0.7 of it)
 LABEL_LIFT = 0.03  # [m] the label above the sub-path's start
@@ -58,7 +60,7 @@ def sub_path_markers(sub: SubPathLines, highlighted: bool) -> list[Marker]:
                           sub.frame)]
     if sub.learned is not None:
         markers.append(line_strip(sub.learned, sub.name, LEARNED_ID, _colour(GREEN, alpha),
-                                  width, sub.frame))
+                                  LEARNED_SCALE * width, sub.frame))
     label = Marker()
     label.header.frame_id = sub.frame
     label.ns, label.id = sub.name, LABEL_ID

@@ -115,6 +115,10 @@ class HarnessSupervisor:
         self._waiting = ""  # what the operator is asked to confirm ("": nothing)
         self._ready_service = None if base.sim else rospy.Service(
             "~start_ready", Trigger, self._on_start_ready)
+        # Where a moved bundle's shape is seen (_grasp_near): sim_node's cable markers in the
+        # simulation; on the robot none unless ~cables_topic names one.
+        self.cables_topic = str(rospy.get_param(
+            "~cables_topic", "/sim/board_markers" if base.sim else ""))
         self.board_file = str(rospy.get_param("/sim_node/board", "")) or str(
             FsPath(__file__).resolve().parents[3] / "config" / "board.yaml")
         first = self.plan.sub_paths[0]
@@ -217,12 +221,12 @@ class HarnessSupervisor:
 
     def _grasp_near(self, task: hl_path.Task, start: np.ndarray) -> None:
         """Close the fingers at `start` [m]; when the bundle lies off it (moved by the cables
-        routed before), close them where it lies nearest (sim: its shape on
+        routed before), close them where it lies nearest (its shape on ~cables_topic, sim:
         /sim/board_markers) and carry it to `start` along the board."""
         ok, message = self.cell._trigger(self.cell._grasp)
         if ok:
             return
-        grip = self._bundle_point(task.cable, start) if self.base.sim else None
+        grip = self._bundle_point(task.cable, start) if self.cables_topic else None
         if grip is None or np.linalg.norm(grip - start) > MAX_GRIP_SHIFT:
             raise RuntimeError(f"grasp of cable {task.cable} at {task.name}'s start: {message}")
         rospy.logwarn("harness: %s; grasping %s %.1f mm away where it lies, then to the start",
@@ -241,7 +245,7 @@ class HarnessSupervisor:
     def _bundle_point(self, cable: str, near: np.ndarray) -> np.ndarray | None:
         """[m] the point of `cable`'s shape nearest `near` in x-y, at `near`'s height."""
         try:
-            markers = rospy.wait_for_message("/sim/board_markers", MarkerArray, timeout=10.0)
+            markers = rospy.wait_for_message(self.cables_topic, MarkerArray, timeout=10.0)
         except rospy.ROSException:
             return None
         index = list(yaml.safe_load(FsPath(self.board_file).read_text())["cables"]).index(cable)
