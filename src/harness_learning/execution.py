@@ -220,6 +220,37 @@ def check_start(first: np.ndarray, current: np.ndarray, joint_names: tuple[str, 
                         f"{_joints_text(current)} > max_start_distance {max_distance:g} rad")
 
 
+def fresh_start_state(stamp: float | None, since: float, now: float, timeout: float,
+                      topic: str = "/joint_states") -> bool:
+    """Whether a motion may be planned from the latest joint state (the server's start rule).
+
+    stamp [s]: header stamp of the latest finite joint state (None: none received yet); since
+    [s]: when the goal came; now [s]: the time of this check; timeout [s]: the longest wait
+    for a fresh state (joint_state_timeout). All on one clock (rospy time: sim time in the
+    simulation). Only a state measured after `since` counts. One measured earlier may precede
+    what the goal's sender did just before sending it (a simulation reset, a gripper opening),
+    however recently it arrived: a subscriber behind its stream on a loaded machine delivers
+    old states late. One stamped at `since` itself may too: sim_node serves its services
+    between physics steps, so a reset happens at the simulated instant of the last state
+    published before it, and a clock that stands still while the simulation renders or waits
+    can still read that instant when the goal comes.
+
+    True: plan from it. False: wait for the next one (now - since <= timeout). GoalError,
+    once the wait is over, naming the latest stamp (a 'joint states stale' failure) or saying
+    none came.
+    """
+    if stamp is not None and stamp > since:
+        return True
+    if now - since <= timeout:
+        return False
+    if stamp is None:
+        raise GoalError(f"no {topic} received yet; cannot plan from the current state")
+    raise GoalError(f"joint states stale: last {topic} stamped t = {stamp:.3f} s, "
+                    f"{since - stamp:.3f} s before the goal came (t = {since:.3f} s), and none "
+                    f"newer within joint_state_timeout {timeout:g} s; cannot plan from the "
+                    "current state")
+
+
 def _joints_text(q: np.ndarray) -> str:
     return "(" + ", ".join(f"{v:.4f}" for v in np.asarray(q, dtype=float)) + ") rad"
 

@@ -2,9 +2,10 @@
 
 One channel per node, shared by ExecutePath (ros/learning_server.py) and MoveTo
 (ros/move_to_server.py): the /joint_states and /ft_sensor/wrench subscribers, the lock, the
-controller command publisher, the tf lookup, the start joints, the tare, sending a trajectory,
-the hold and the execution monitor (cancel, force limit, non-finite samples, stream gaps,
-settle timeout). One motion at a time: a second one is refused while one is executing.
+controller command publisher, the tf lookup, the start joints (the first joint state stamped
+after the goal came), the tare, sending a trajectory, the hold and the execution monitor
+(cancel, force limit, non-finite samples, stream gaps, settle timeout). One motion at a time:
+a second one is refused while one is executing.
 
 A non-finite joint state or wrench (any component) is a fault of its stream, handled in the
 subscriber callback: hold at the last finite joint state, abort naming topic and component.
@@ -37,6 +38,7 @@ from harness_learning.execution import (
     ServerConfig,
     check_plan,
     check_start,
+    fresh_start_state,
     interpolate_joints,
     joint_error,
     nonfinite_component,
@@ -90,6 +92,7 @@ class ArmChannel:
         self._upper = np.asarray(kinematics.upper, dtype=float)
         self._joint_labels = list(config.joint_names)
         self._lock = threading.Lock()
+        self._joint_arrived = threading.Condition(self._lock)  # notified on each joint state
         self._q: np.ndarray | None = None  # latest finite joint positions [rad]
         self._q_time = 0.0  # [s] rospy time the latest finite joint state arrived
         self._q_stamp = 0.0  # [s] its header stamp
@@ -126,6 +129,7 @@ class ArmChannel:
                 return
             self._joint_fault = None
             self._q, self._q_time, self._q_stamp = q, now, stamp
+            self._joint_arrived.notify_all()
             if execution is not None and execution.recording:
                 execution.joint_times.append(stamp)
                 execution.joint_samples.append(q)
@@ -231,19 +235,27 @@ class ArmChannel:
             raise LookupError(quote(error)) from error
         return convert.transform_to_matrix(transform)
 
-    def start_joints(self) -> np.ndarray:
-        """(7,) [rad] the latest joint state; GoalError when none, stale or not finite."""
-        now = rospy.get_rostime().to_sec()
-        with self._lock:
-            q, q_time, fault = self._q, self._q_time, self._joint_fault
-        if fault is not None:
-            raise GoalError(fault)
-        if q is None:
-            raise GoalError(f"no {JOINT_TOPIC} received yet; cannot plan from the current state")
-        if now - q_time > self.config.joint_state_timeout:
-            raise GoalError(f"joint states stale: last {JOINT_TOPIC} {now - q_time:.3f} s ago > "
-                            f"joint_state_timeout {self.config.joint_state_timeout} s")
-        return q.copy()
+    def start_joints(self, since: float | None = None) -> np.ndarray:
+        """(7,) [rad] the joints to plan from: the first joint state stamped after since [s]
+        (rospy time; None: now, i.e. when the goal came), waited for up to joint_state_timeout
+        (execution.fresh_start_state). A state stamped earlier may show the world before what
+        the goal's sender did just before (a reset, a gripper opening), even when it arrived
+        just now. GoalError when none comes, or the latest is not finite.
+        """
+        timeout = self.config.joint_state_timeout
+        since = rospy.get_rostime().to_sec() if since is None else float(since)
+        with self._joint_arrived:
+            while True:
+                if self._joint_fault is not None:
+                    raise GoalError(self._joint_fault)
+                stamp = None if self._q is None else self._q_stamp
+                if fresh_start_state(stamp, since, rospy.get_rostime().to_sec(), timeout,
+                                     JOINT_TOPIC):
+                    return self._q.copy()
+                if rospy.is_shutdown():
+                    raise GoalError(f"shut down while waiting for {JOINT_TOPIC}")
+                # Wall-time waits: woken by each joint state; the timeout is in rospy time.
+                self._joint_arrived.wait(0.01)
 
     def require_controller(self) -> None:
         """GoalError when nobody subscribes the command topic."""

@@ -1,7 +1,9 @@
 """learning_server: executes a Path on the arm and returns the contact force along it.
 
 Action ~execute_path (harness_learning/ExecutePath, thesis Algorithm 2). Validates the goal,
-plans with core.PandaKinematics from the current /joint_states, tares the F/T sensor (mean
+plans with core.PandaKinematics from the first /joint_states stamped after the goal came
+(waited for up to joint_state_timeout: an older one may show the world before what the
+client did just before sending the goal, e.g. a simulation reset), tares the F/T sensor (mean
 wrench over server.tare.window with the arm at rest at the start), publishes one
 trajectory_msgs/JointTrajectory on server.command_topic and follows it through the node's
 ArmChannel (ros/arm_channel.py), then answers with the resampled contact force of the tared
@@ -54,18 +56,19 @@ class LearningServer:
         """Starts serving goals."""
         self._server.start()
 
-    def _plan(self, goal: ExecutePathGoal) -> Plan:
-        """Validates and plans; raises GoalError before anything is published."""
+    def _plan(self, goal: ExecutePathGoal, came: float) -> Plan:
+        """Validates and plans from a joint state stamped after came [s] (rospy time the goal
+        came); raises GoalError before anything is published."""
         cfg, channel = self._config, self._channel
         request = validate_path(convert.path_from_msg(goal.path), cfg, channel.lookup)
-        plan = plan_path(channel.kinematics, channel.start_joints(), request,
+        plan = plan_path(channel.kinematics, channel.start_joints(came), request,
                          cfg.cartesian_step, cfg.max_duration)
         channel.require_controller()
         return plan
 
-    def _start(self, goal: ExecutePathGoal) -> Execution:
+    def _start(self, goal: ExecutePathGoal, came: float) -> Execution:
         """Plans, tares and sends; GoalError (nothing moved) when any step refuses."""
-        plan = self._plan(goal)
+        plan = self._plan(goal, came)
         bias = (self._channel.tare(self._server.is_preempt_requested) if self._config.tare
                 else np.zeros(6))
         if self._server.is_preempt_requested():
@@ -77,8 +80,9 @@ class LearningServer:
 
     def _execute(self, goal: ExecutePathGoal) -> None:
         result = ExecutePathResult()
+        came = rospy.get_rostime().to_sec()  # [s] no joint state measured earlier is planned from
         try:
-            execution = self._start(goal)
+            execution = self._start(goal, came)
         except GoalError as error:
             result.message = str(error)
             if self._server.is_preempt_requested():
