@@ -2,9 +2,10 @@
 
 Services (std_srvs/Trigger; ``message`` is a JSON object with the numbers):
 * ``~calibrate``: move the arm to the marker-view pose (ExecutePath through the learning
-  server), capture ``capture.detections`` wrist images, T_world_marker = FK(q at the image's
-  stamp) · hand-eye · T_camera_marker averaged over them; store it with the tasks (and their
-  points in the marker frame) in STORE_DIR/alignment.yaml. Reply: T_world_marker, marker
+  server; its lift starts at the first joint state stamped after the fingers opened),
+  capture ``capture.detections`` wrist images, T_world_marker = FK(q at the image's stamp)
+  · hand-eye · T_camera_marker averaged over them; store it with the tasks (and their points
+  in the marker frame) in STORE_DIR/alignment.yaml. Reply: T_world_marker, marker
   position [m], reprojection errors [px], cycle_time [s] (ROS time: move, capture, detect).
 * ``~realign``: the same capture; the board shift since calibration (x, y, z [m], yaw, tilt
   [deg]) and every task carried along, written as STORE_DIR/tasks/<task>.yaml (task-file
@@ -40,6 +41,7 @@ from std_srvs.srv import Trigger, TriggerResponse
 from harness_learning import path as hl_path
 from harness_learning.alignment import MarkerNotFoundError, average_poses, detect_marker
 from harness_learning.alignment_config import AlignmentConfig, load_alignment_config
+from harness_learning.execution import GoalError, fresh_start_state
 from harness_learning.msg import ExecutePathAction, ExecutePathGoal
 from harness_learning.realignment import AlignmentRecord, shift_parameters
 from harness_learning.robot_config import load_robot_config
@@ -47,6 +49,7 @@ from harness_learning.robot_description import panda_kinematics
 from harness_learning.ros import convert
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[3]
+JOINT_STATE_WAIT = 1.0  # [s] ROS time: longest wait for a joint state newer than the release
 
 
 class AlignmentError(RuntimeError):
@@ -125,12 +128,31 @@ class AlignmentNode:
         return q
 
     # --- the cycle ---------------------------------------------------------------------------
+    def _current_joints(self, since: float) -> np.ndarray:
+        """(7,) [rad] the first joint state stamped after since [s] (ROS time), waited for up
+        to JOINT_STATE_WAIT: an older one may show the arm before the fingers opened or
+        the simulation was reset (the rule of the learning server's start state,
+        execution.fresh_start_state)."""
+        while True:
+            with self._lock:
+                stamp = self._joint_stamps[-1] if self._joint_stamps else None
+                q = self._joints[-1].copy() if self._joints else None
+            try:
+                if fresh_start_state(stamp, since, rospy.get_time(), JOINT_STATE_WAIT):
+                    return q
+            except GoalError as error:
+                latest = "none" if stamp is None else f"the latest at t = {stamp:.3f} s"
+                raise AlignmentError(f"no /joint_states stamped after t = {since:.3f} s "
+                                     f"(the view move's start) within {JOINT_STATE_WAIT} s "
+                                     f"({latest}): cannot plan the view move from where the "
+                                     "arm is") from error
+            if rospy.is_shutdown():
+                raise AlignmentError("shut down while waiting for /joint_states")
+            rospy.sleep(0.002)
+
     def _move_to_view(self) -> None:
         view = self.config.view
-        with self._lock:
-            if not self._joints:
-                raise AlignmentError("no /joint_states received: cannot plan the view move")
-            q = self._joints[-1].copy()
+        q = self._current_joints(rospy.get_time())
         tcp = np.asarray(self.kinematics.forward(q), dtype=float)[:3, 3]
         lift = tcp + np.array([0.0, 0.0, view.lift if view.lift > 0.0 else 0.01])
         waypoints = tuple(hl_path.Waypoint(tuple(float(v) for v in p))
@@ -140,20 +162,11 @@ class AlignmentNode:
         if not self._execute.wait_for_server(rospy.Duration(10.0)):
             raise AlignmentError(f"ExecutePath server {self._execute.action_client.ns} is not "
                                  "available")
-        for attempt in range(2):
-            self._execute.send_goal(ExecutePathGoal(path=convert.tool_path_to_msg(request)))
-            if not self._execute.wait_for_result(rospy.Duration(60.0)):
-                self._execute.cancel_goal()
-                raise AlignmentError("the move to the marker-view pose timed out (60 s)")
-            result = self._execute.get_result()
-            # The arm was still moving (e.g. settling after the fingers opened) when the
-            # server planned: its first point is refused; plan once more from where it is.
-            if (attempt == 0 and result is not None and not result.success
-                    and "max_start_distance" in result.message):
-                rospy.logwarn("alignment_node: %s; planning the view move again", result.message)
-                rospy.sleep(0.5)
-                continue
-            break
+        self._execute.send_goal(ExecutePathGoal(path=convert.tool_path_to_msg(request)))
+        if not self._execute.wait_for_result(rospy.Duration(60.0)):
+            self._execute.cancel_goal()
+            raise AlignmentError("the move to the marker-view pose timed out (60 s)")
+        result = self._execute.get_result()
         if result is None or not result.success:
             why = "no result" if result is None else result.message
             raise AlignmentError(f"the move to the marker-view pose failed: {why}"
