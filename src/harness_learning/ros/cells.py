@@ -347,9 +347,8 @@ class SimCell(RosCell):
         ok, message = self._trigger(self._reset)
         if not ok:
             raise RuntimeError(f"restore failed: {message}")
-        # Let the world settle and fresh /joint_states reach the learning server, which
-        # plans the next path from the latest joint state it received.
-        rospy.sleep(self.params.restore_settle)
+        # No wait: the world stays still after a reset until the next trial moves it, and the
+        # learning server plans only from a joint state stamped after the goal came.
 
 
 class RobotCell(RosCell):
