@@ -8,7 +8,10 @@ required: roslaunch takes the rest down), relaunches with resume:=true, kills it
 final run has written its first cable, and relaunches until it ends. Then: the lines written
 before each kill are unchanged, every sub-path's trial indices run 0..budget-1 once, the final
 run executed each cable's concatenated learned path once (one line per cable) and the camera
-confirmed all six insertions.
+confirmed all six insertions. /harness/harness_paths (latched, every message the whole harness):
+at the first kill it holds the six initial paths, the learned paths of spc1 and spc2 only, tpc1
+highlighted; at the end every sub-path's initial and learned path (the run directory's best
+path), none dimmed.
 """
 
 import json
@@ -20,12 +23,15 @@ import unittest
 import xmlrpc.client
 from pathlib import Path as FsPath
 
+import numpy as np
 import rosgraph
 import rospy
 import rostest
+from visualization_msgs.msg import Marker, MarkerArray
 
 from harness_learning import harness
 from harness_learning.memory import RunMemory
+from harness_learning.ros import harness_markers as hm
 
 WAIT = 900.0  # [s] wall time for one launch to reach its goal (a loaded 2-core machine)
 TASKS = ["spc1", "spc2", "tpc1", "tpc2", "epc1", "epc2"]
@@ -60,7 +66,17 @@ def stop(process: subprocess.Popen, timeout: float) -> int:
         raise AssertionError(f"roslaunch did not end within {timeout} s") from None
 
 
+def paths_of(array: MarkerArray) -> dict[tuple[str, int], Marker]:
+    return {(m.ns, m.id): m for m in array.markers if m.action == Marker.ADD}
+
+
 class HarnessResumeTest(unittest.TestCase):
+    def last_paths(self) -> dict[tuple[str, int], Marker]:
+        """The last /harness/harness_paths message received (a latched topic: each launch's
+        supervisor sends its latest when it connects)."""
+        self.assertTrue(self.paths, "nothing received on /harness/harness_paths")
+        return paths_of(self.paths[-1])
+
     def kill_when(self, process, ready, what: str) -> None:
         deadline = time.monotonic() + WAIT
         try:
@@ -81,6 +97,8 @@ class HarnessResumeTest(unittest.TestCase):
         budget, population = int(rospy.get_param("~budget")), int(rospy.get_param("~population"))
         run_dir.parent.mkdir(parents=True, exist_ok=True)
         final = run_dir / "final" / "final.jsonl"
+        self.paths: list[MarkerArray] = []
+        rospy.Subscriber("/harness/harness_paths", MarkerArray, self.paths.append)
 
         first = launch(run_dir, budget, population, False, 0)
         self.kill_when(first, lambda: len(lines(run_dir / "tpc1" / "trials.jsonl")) >= 1,
@@ -88,6 +106,14 @@ class HarnessResumeTest(unittest.TestCase):
         before = {t: lines(run_dir / t / "trials.jsonl") for t in TASKS}
         self.assertEqual([len(before[t]) for t in TASKS[:2]], [budget, budget])
         self.assertTrue(1 <= len(before["tpc1"]) < budget, len(before["tpc1"]))
+        during = self.last_paths()
+        self.assertEqual(sorted((ns, i) for ns, i in during if i != hm.LABEL_ID),
+                         sorted([(t, hm.INITIAL_ID) for t in TASKS]
+                                + [(t, hm.LEARNED_ID) for t in TASKS[:2]]))
+        self.assertEqual({t: during[(t, hm.INITIAL_ID)].scale.x for t in TASKS},
+                         {t: hm.HIGHLIGHT_WIDTH if t == "tpc1" else hm.DIM_WIDTH
+                          for t in TASKS})
+        self.assertIn("learning", during[("tpc1", hm.LABEL_ID)].text)
 
         second = launch(run_dir, budget, population, True, 1)
         self.kill_when(second, lambda: len(lines(final)) >= 1, "the final run's first cable")
@@ -122,6 +148,16 @@ class HarnessResumeTest(unittest.TestCase):
         self.assertEqual(done[-1]["insertions"], {f"{c}/{clip}": True for c in ("spc", "tpc",
                                                   "epc") for clip in ("clip1", "clip2")})
         self.assertTrue((run_dir / "report.md").is_file())
+        end = self.last_paths()
+        for t in TASKS:
+            for marker_id, want in ((hm.INITIAL_ID, plan.sub_paths[TASKS.index(t)].task
+                                     .initial_path.positions),
+                                    (hm.LEARNED_ID, hd.learned_path(t).positions)):
+                marker = end[(t, marker_id)]
+                got = np.array([[p.x, p.y, p.z] for p in marker.points])
+                np.testing.assert_allclose(got, want, err_msg=f"{t} marker {marker_id}")
+                self.assertEqual(marker.scale.x, hm.HIGHLIGHT_WIDTH * (
+                    hm.LEARNED_SCALE if marker_id == hm.LEARNED_ID else 1.0), t)
 
 
 def harness_config() -> FsPath:
