@@ -1,6 +1,11 @@
 #!/usr/bin/env python3
 """learn.launch end to end in simulation: sim_node, learning server, camera node and the
-supervisor, two generations of the GA on spc1 (learn_integration.test).
+supervisor, two generations of one learner on spc1: the GA (learn_integration.test) or the
+trust-region BO (learn_integration_bo.test).
+
+Parameters: ~run_dir; ~trials: the trials of the run (its budget); ~learner: the kind the run
+must have learned with (learn.launch's learner:=); ~population: paths per generation (the
+GA's population, bo's batch), checked against the checkpoint's learner config; ~task_file.
 
 Waits (wall clock) until the supervisor has written its report, then checks every line of
 trials.jsonl, the checkpoint (a learner that resumes from it), best_path.yaml, the report
@@ -34,6 +39,7 @@ class LearnIntegrationTest(unittest.TestCase):
         cls.run_dir = FsPath(rospy.get_param("~run_dir"))
         cls.n_trials = int(rospy.get_param("~trials"))
         cls.population = int(rospy.get_param("~population"))
+        cls.kind = str(rospy.get_param("~learner"))
         cls.task = load_task(rospy.get_param("~task_file"))
         deadline = time.monotonic() + WAIT
         report = cls.run_dir / "report.md"
@@ -80,6 +86,10 @@ class LearnIntegrationTest(unittest.TestCase):
     def test_checkpoint_has_seen_every_trial_and_restores_the_learner(self):
         self.assertEqual(self.checkpoint["trials"], self.n_trials)
         learner = from_state(self.checkpoint["learner"])
+        self.assertEqual(learner.kind, self.kind)
+        per_generation = "batch" if self.kind == "bo" else "population"
+        self.assertEqual(getattr(learner.config, per_generation), self.population)
+        self.assertEqual(learner.config.budget, self.n_trials)
         self.assertEqual(learner.trials, self.n_trials)
         self.assertEqual(learner.generation, self.n_trials // self.population)
         self.assertEqual(len(learner.ask()), self.population)
