@@ -5,23 +5,39 @@ speed: the same learner (same seed: the same candidates) learns the same task fo
 LearningLoop.step_batch on a WorldCell); the wall time of every generation's step_batch is
 measured after the workers have set up, and printed side by side with the load average
 (1 min) before and after, and the ratio 2 workers / 1 worker. The trials of both must be
-identical (checked and printed).
+identical (checked and printed). Next to it, the machine's own parallel ceiling, measured in
+the same run before and after the learning: ``--ceiling-units`` units of fixed CPU-bound work
+(a pure-Python loop of CEILING_LOOP iterations; the task's world in its start state, the arm
+held still, stepped CEILING_SIM_SECONDS of simulated time) done by 1 process, then shared by
+2 processes at once (the same WorkerPool), the ratio of their wall times (0.5 on two full
+cores); and the pool's ratio over that ceiling (1.0: the pool gets all the machine allows).
+The share of the generation's wall time the workers spent in trials shows the pool's own
+losses (the parent's work between generations, the last trial of a generation alone).
 
-warm: the sim-to-real stand-in. For each seed: learn_offline on the nominal board
-(``--sim-budget`` trials), then on the perturbed board (pad friction, bundle stiffness, board
+warm: the sim-to-real stand-in. For each seed S: learn_offline on the nominal board
+(``--sim-budget`` trials, learner seed S + ``--sim-seed-offset``: the simulation's draws are
+not the perturbed runs'), then on the perturbed board (pad friction, bundle stiffness, board
 friction each +30 %: offline.board_overrides.PERTURBED_BOARD) cold (the task's initial path)
 and warm (``--warm-start`` the nominal run, ``--warm-start-factor``), ``--budget`` trials
 each. Reduction after k trials: 1 − |S_best(k)|/|S_0|, S_best(k) the best successful trial's
 score in the first k, S_0 the mean score of the task's initial path on the perturbed board
-over its successful runs of INITIAL_RUNS (noise seeds apart from the runs'). A run directory
-that already holds its budget is not run again. Printed per seed: the cold run's final
-reduction, the warm run's first trial and the number of trials the warm run needs to reach
-the cold run's final reduction; the median over seeds of their ratio to the cold run's trials
-(the issue's target: ≤ 1/3).
+over its successful runs of INITIAL_RUNS (noise seeds apart from the runs'): the same S_0 for
+the cold and the warm run. Measured besides with the same INITIAL_RUNS noise seeds: the initial
+path on the nominal board (S_0 of the nominal runs) and each nominal run's warm path (its
+best) on the perturbed board, before any learning there (what the warm start brings). A run
+directory that already holds its budget is not run again, one with fewer trials is resumed
+(``--out``). Printed per seed: the nominal run's reduction on its board, its warm path's on
+the perturbed board, the cold run's first trial and final reduction, the warm run's first
+trial (and whether it is the warm path) and its reduction after the trials it ran (a
+generation at a time until it reached the cold run's final reduction; its whole budget with
+``--full``: resumed runs make the same trials), the number of trials the warm run needs to
+reach the cold run's final reduction; the median over seeds of their ratio to the cold run's
+trials (the issue's target: ≤ 1/3).
 
     python bench/offline_bench.py speed [--task spc1] [--generations 2] [--population 8]
+        [--ceiling-units 4]
     python bench/offline_bench.py warm [--seeds 0 1 2] [--sim-budget 24] [--budget 24]
-        [--workers 2] [--learner cmaes] [--warm-start-factor 1.0] [--json offline_warm.json]
+        [--workers 2] [--learner ga] [--warm-start-factor 1.0] [--json offline_warm.json]
 """
 
 from __future__ import annotations
@@ -40,7 +56,7 @@ import numpy as np
 from harness_learning.learners import TrialResult, load_learner_config
 from harness_learning.learning_loop import LearningLoop, start_learner, trial_result
 from harness_learning.memory import RunMemory
-from harness_learning.path import load_task
+from harness_learning.path import Path, load_task
 from harness_learning.sim.offline import learn
 from harness_learning.sim.offline.board_overrides import PERTURBED_BOARD
 from harness_learning.sim.offline.pool import WorkerPool
@@ -51,18 +67,27 @@ from harness_learning.sim.offline.world_cell import (
     setup_worker,
     world_trial,
 )
+from harness_learning.warm_start import load_warm_start
 
 CONFIG = learn.CONFIG
+WORKER_LAPS = ("execute", "picture", "restore")  # world_trial's laps, in the worker
+CEILING_LOOP = 4_000_000  # iterations of the pure-Python unit of the ceiling (~1 CPU s here)
+CEILING_SIM_SECONDS = 2.0  # [s] simulated per MuJoCo unit of the ceiling (~1 CPU s here)
 
 
 def _load() -> float:
     return os.getloadavg()[0]
 
 
+def _spec(task: str, overrides: tuple[str, ...] = ()) -> WorldSpec:
+    return WorldSpec(board_file=str(CONFIG / "board.yaml"), task=task, board_overrides=overrides)
+
+
 def timed_generations(workers: int, task: str, generations: int, population: int,
                       seed: int, kind: str) -> dict[str, Any]:
-    """Wall time [s] of each generation's step_batch with `workers` worker processes."""
-    spec = WorldSpec(board_file=str(CONFIG / "board.yaml"), task=task)
+    """Wall time [s] of each generation's step_batch with `workers` worker processes, and the
+    share of it the workers spent in trials (their execute + check + restore laps)."""
+    spec = _spec(task)
     task_model = load_task(CONFIG / "tasks" / f"{task}.yaml")
     config = load_learner_config(CONFIG / "learner.yaml", seed=seed, population=population,
                                  kind=kind or None, budget=generations * population)
@@ -81,13 +106,77 @@ def timed_generations(workers: int, task: str, generations: int, population: int
         records = memory.read_trials()
         trials = [(t.result.path.to_dict(), t.result.score) for t in records]
         cpu = [float(t.extra["worker_cpu"]) for t in records]
+        busy = sum(t.result.timing.get(lap, 0.0) for t in records for lap in WORKER_LAPS)
     return {"workers": workers, "generation_seconds": times, "load": loads, "trials": trials,
-            "cpu_per_trial": float(np.mean(cpu)), "cpu_seconds": float(np.sum(cpu))}
+            "cpu_per_trial": float(np.mean(cpu)), "cpu_seconds": float(np.sum(cpu)),
+            "busy_share": busy / (workers * sum(times))}
+
+
+_CEILING: dict[str, Any] = {}  # this worker's world for the MuJoCo unit
+
+
+def setup_ceiling(spec: WorldSpec) -> None:
+    """A ceiling worker's initializer: its own world in the task's start state."""
+    from harness_learning.sim import World
+    from harness_learning.sim.runner import Runner
+
+    world = World(spec.board(), seed=spec.world_seed, noise=spec.noise)
+    Runner(world, tasks_dir=spec.tasks_dir).prepare(spec.task)
+    _CEILING["world"] = world
+
+
+def ceiling_unit(kind: str) -> float:
+    """One unit of the ceiling's fixed work in this worker; its CPU time [s]."""
+    cpu0 = time.process_time()
+    if kind == "python":
+        x = 0
+        for i in range(CEILING_LOOP):
+            x += i * i
+    else:
+        world = _CEILING["world"]
+        world.step(world.joint_positions, n=max(1, round(CEILING_SIM_SECONDS / world.dt)))
+    return time.process_time() - cpu0
+
+
+def ceiling(task: str, units: int) -> dict[str, Any]:
+    """The machine's parallel ceiling: `units` units of each kind by 1 worker, then by 2 at
+    once; wall [s], CPU [s] per unit and the ratio of the walls (2 / 1)."""
+    out: dict[str, Any] = {}
+    pools = {w: WorkerPool(w, setup_ceiling, (_spec(task),)) for w in (1, 2)}
+    try:
+        for pool in pools.values():
+            pool.wait_ready()
+        for kind in ("python", "mujoco"):
+            row: dict[str, Any] = {}
+            for w, pool in pools.items():
+                t0 = time.perf_counter()
+                cpu = pool.map(ceiling_unit, [kind] * units)
+                row[w] = {"wall": time.perf_counter() - t0, "cpu_per_unit": float(np.mean(cpu))}
+            row["ratio"] = row[2]["wall"] / row[1]["wall"]
+            out[kind] = row
+    finally:
+        for pool in pools.values():
+            pool.close()
+    return out
+
+
+CEILING_NAMES = {"python": f"pure-Python loop ({CEILING_LOOP:.0e} iterations)",
+                 "mujoco": f"MuJoCo world ({CEILING_SIM_SECONDS:g} s simulated, start state)"}
+
+
+def _print_ceiling(when: str, c: dict[str, Any], units: int) -> None:
+    print(f"machine's parallel ceiling {when} ({units} units, 1 process vs 2 at once):")
+    for kind, row in c.items():
+        print(f"  {CEILING_NAMES[kind]:48s} 1: {row[1]['wall']:5.1f} s "
+              f"({row[1]['cpu_per_unit']:.2f} CPU s/unit), 2: {row[2]['wall']:5.1f} s "
+              f"({row[2]['cpu_per_unit']:.2f} CPU s/unit), ratio {row['ratio']:.2f}")
 
 
 def speed(args: argparse.Namespace) -> None:
+    before = ceiling(args.task, args.ceiling_units)
     runs = [timed_generations(w, args.task, args.generations, args.population, args.seed,
                               args.learner) for w in (1, 2)]
+    after = ceiling(args.task, args.ceiling_units)
     one, two = runs
     print(f"task {args.task}, {args.generations} generations of {args.population} candidates, "
           f"seed {args.seed}, {os.cpu_count()} CPUs")
@@ -104,8 +193,19 @@ def speed(args: argparse.Namespace) -> None:
     for run in runs:  # the CPU the session got: the scheduler's autogroups share per session
         wall = sum(run["generation_seconds"])
         print(f"{run['workers']} worker(s): {run['cpu_per_trial']:.2f} CPU s per trial in the "
-              f"workers, {run['cpu_seconds'] / wall:.2f} cores used on average")
+              f"workers, {run['cpu_seconds'] / wall:.2f} cores used on average, workers in "
+              f"trials {100 * run['busy_share']:.0f} % of the wall time")
     print("same trials with 1 and 2 workers:", one["trials"] == two["trials"])
+    _print_ceiling("before", before, args.ceiling_units)
+    _print_ceiling("after", after, args.ceiling_units)
+    for kind in ("python", "mujoco"):
+        best = min(before[kind]["ratio"], after[kind]["ratio"])
+        print(f"pool ratio {total:.2f} / {kind} ceiling {best:.2f} (the better of before and "
+              f"after) = {total / best:.2f} (1.00: all the machine allows)")
+    if args.json:
+        FsPath(args.json).write_text(json.dumps(
+            {"args": vars(args), "runs": runs, "ceiling_before": before,
+             "ceiling_after": after}, indent=1, default=str))
 
 
 def _curve(run_dir: FsPath, s0: float) -> list[float]:
@@ -118,66 +218,148 @@ def _curve(run_dir: FsPath, s0: float) -> list[float]:
     return out
 
 
-INITIAL_RUNS = 3  # runs of the task's initial path on the perturbed board for S_0
+INITIAL_RUNS = 3  # runs of a path measured outside the runs (S_0, the warm paths)
 INITIAL_NOISE = 90_000_000  # their noise seeds start here (the runs' trials: seed·10⁶ + k)
 
 
-def initial_scores(task: str, overrides: tuple[str, ...], workers: int) -> list[TrialResult]:
-    """INITIAL_RUNS trials of the task's own initial path on the board with `overrides`."""
-    spec = WorldSpec(board_file=str(CONFIG / "board.yaml"), task=task, board_overrides=overrides)
-    path = load_task(CONFIG / "tasks" / f"{task}.yaml").initial_path
-    jobs = [TrialJob(spec, path.positions, INITIAL_NOISE + k) for k in range(INITIAL_RUNS)]
+def path_scores(task: str, paths: list[Path], overrides: tuple[str, ...], workers: int,
+                cache: FsPath | None = None) -> list[list[TrialResult]]:
+    """INITIAL_RUNS trials of each path on the board with `overrides` (the same noise seeds
+    for every path); `cache`: a JSON file of earlier measurements, reused for the same
+    task, board, path and noise seeds, and extended."""
+    def key(entry: dict[str, Any]) -> str:
+        return json.dumps({k: entry[k] for k in ("task", "overrides", "runs", "noise", "path")},
+                          sort_keys=True)
+
+    def new(path: Path) -> dict[str, Any]:
+        return {"task": task, "overrides": list(overrides), "runs": INITIAL_RUNS,
+                "noise": INITIAL_NOISE, "path": path.to_dict()}
+
+    known = json.loads(cache.read_text()) if cache and cache.exists() else []
+    found = {key(e): e for e in known}
+    missing = [p for p in paths if key(new(p)) not in found]
+    if missing:
+        for p, results in zip(missing, _measure(task, missing, overrides, workers),
+                              strict=True):
+            entry = {**new(p), "results": [r.to_dict(with_penalties=True) for r in results]}
+            found[key(entry)] = entry
+            known.append(entry)
+        if cache:
+            cache.write_text(json.dumps(known))
+    return [[TrialResult.from_dict(d) for d in found[key(new(p))]["results"]] for p in paths]
+
+
+def _measure(task: str, paths: list[Path], overrides: tuple[str, ...],
+             workers: int) -> list[list[TrialResult]]:
+    spec = _spec(task, overrides)
+    jobs = [TrialJob(spec, p.positions, INITIAL_NOISE + k) for p in paths
+            for k in range(INITIAL_RUNS)]
     with WorkerPool(workers, setup_worker, (spec,)) as pool:
         outcomes = pool.map(world_trial, jobs)
     kind = load_learner_config(CONFIG / "learner.yaml").score_kind
-    return [trial_result(path, o, kind) for o in outcomes]
+    results = [trial_result(p, o, kind) for p, o in
+               zip([p for p in paths for _ in range(INITIAL_RUNS)], outcomes, strict=True)]
+    return [results[i * INITIAL_RUNS:(i + 1) * INITIAL_RUNS] for i in range(len(paths))]
+
+
+def _mean_abs(results: list[TrialResult]) -> float | None:
+    """Mean |S| over the successful runs (None: none succeeded)."""
+    oks = [abs(r.score) for r in results if r.ok]
+    return float(np.mean(oks)) if oks else None
+
+
+def _show(results: list[TrialResult]) -> str:
+    return ", ".join(f"{r.score:.1f}" if r.ok else f"failed ({r.message})" for r in results)
 
 
 def _learn(argv: list[str]) -> None:
+    """learn_offline `argv`; a run directory with fewer trials than --budget is resumed (the
+    same trials as one run: learn_offline's resume), one with as many is left alone."""
     run_dir = FsPath(argv[argv.index("--run-dir") + 1])
     budget = int(argv[argv.index("--budget") + 1])
-    if RunMemory(run_dir).has_progress() and RunMemory(run_dir).n_trials >= budget:
-        print(f"{run_dir}: {budget} trials done already", flush=True)
-        return
+    if RunMemory(run_dir).has_progress():
+        if RunMemory(run_dir).n_trials >= budget:
+            print(f"{run_dir}: {budget} trials done already", flush=True)
+            return
+        argv = [*argv, "--resume"]
     print("learn_offline " + " ".join(argv), flush=True)
     code = learn.main(argv)
     if code:
         raise SystemExit(f"learn_offline failed with {code}: {' '.join(argv)}")
 
 
+def _pct(x: float | None) -> str:
+    return "—" if x is None or not np.isfinite(x) else f"{100 * x:.1f}%"
+
+
 def warm(args: argparse.Namespace) -> None:
     out = FsPath(args.out or tempfile.mkdtemp(prefix="offline_warm_"))
+    out.mkdir(parents=True, exist_ok=True)
     common = ["--task", args.task, "--workers", str(args.workers), "--no-report"]
     if args.learner:
         common += ["--learner", args.learner]
     perturbed = [x for o in PERTURBED_BOARD for x in ("--board-override", o)]
-    rows = []
-    initial = initial_scores(args.task, PERTURBED_BOARD, args.workers)
-    print("initial path on the perturbed board: "
-          + ", ".join(f"{r.score:.1f}" if r.ok else f"failed ({r.message})" for r in initial))
+    task = load_task(CONFIG / "tasks" / f"{args.task}.yaml")
+    dirs = {seed: {n: out / f"seed{seed}_{n}" for n in ("nominal", "cold", "warm")}
+            for seed in args.seeds}
+    for seed in args.seeds:  # the simulation's runs first: their best paths are measured
+        _learn([*common, "--seed", str(seed + args.sim_seed_offset), "--budget",
+                str(args.sim_budget), "--run-dir", str(dirs[seed]["nominal"])])
+    warms = {seed: load_warm_start(dirs[seed]["nominal"], task, args.warm_start_factor)
+             for seed in args.seeds}
+    cache = out / "path_scores.json"
+    nominal_initial = path_scores(args.task, [task.initial_path], (), args.workers, cache)[0]
+    measured = path_scores(args.task, [task.initial_path, *(w.path for w in warms.values())],
+                           PERTURBED_BOARD, args.workers, cache)
+    initial, transferred = measured[0], dict(zip(args.seeds, measured[1:], strict=True))
+    print("initial path on the nominal board: " + _show(nominal_initial))
+    print("initial path on the perturbed board (S_0): " + _show(initial))
     for seed in args.seeds:
-        s = ["--seed", str(seed)]
-        nominal, cold, hot = (out / f"seed{seed}_{n}" for n in ("nominal", "cold", "warm"))
-        _learn([*common, *s, "--budget", str(args.sim_budget), "--run-dir", str(nominal)])
-        _learn([*common, *s, *perturbed, "--budget", str(args.budget), "--run-dir", str(cold)])
-        _learn([*common, *s, *perturbed, "--budget", str(args.budget), "--run-dir", str(hot),
-                "--warm-start", str(nominal), "--warm-start-factor",
-                str(args.warm_start_factor)])
-        oks = [r.score for r in initial if r.ok]
-        if not oks:
+        print(f"seed {seed}: {warms[seed].describe()}; on the perturbed board: "
+              + _show(transferred[seed]))
+    rows = []
+    config = load_learner_config(CONFIG / "learner.yaml", kind=args.learner or None)
+    step = config.batch if config.kind == "bo" else config.population  # trials a generation
+    if args.full:
+        step = args.budget
+    for seed in args.seeds:
+        s, d = ["--seed", str(seed)], dirs[seed]
+        _learn([*common, *s, *perturbed, "--budget", str(args.budget), "--run-dir",
+                str(d["cold"])])
+        s0, s0_nominal = _mean_abs(initial), _mean_abs(nominal_initial)
+        if s0 is None:
             rows.append({"seed": seed, "why": "the initial path fails on the perturbed board"})
             continue
-        s0 = float(np.mean(np.abs(oks)))
-        c, w = _curve(cold, s0), _curve(hot, s0)
+        c = _curve(d["cold"], s0)
+        # The warm run a generation at a time until it reaches the cold run's final reduction
+        for k in range(step, args.budget + step, step):
+            _learn([*common, *s, *perturbed, "--budget", str(min(k, args.budget)),
+                    "--run-dir", str(d["warm"]), "--warm-start", str(d["nominal"]),
+                    "--warm-start-factor", str(args.warm_start_factor)])
+            w = _curve(d["warm"], s0)
+            if args.full or max(w) >= c[-1]:
+                break
+        warm_trials = RunMemory(d["warm"]).read_trials()
+        moved = _mean_abs(transferred[seed])
         target = c[-1]
         reached = next((k + 1 for k, v in enumerate(w) if v >= target), None)
-        rows.append({"seed": seed, "s0": s0, "cold_final": target, "warm_first": w[0],
-                     "warm_final": w[-1], "warm_trials_to_cold_final": reached,
-                     "cold_trials": len(c), "cold_curve": c, "warm_curve": w})
-    print(f"\nwarm vs cold on the perturbed board ({', '.join(PERTURBED_BOARD)}), "
-          f"nominal run {args.sim_budget} trials, perturbed runs {args.budget} trials each")
-    print(f"{'seed':>4} {'cold final':>10} {'warm 1st':>9} {'warm final':>10} "
-          f"{'warm trials to cold final':>26}")
+        rows.append({
+            "seed": seed, "s0": s0, "s0_nominal": s0_nominal,
+            "nominal_final": (_curve(d["nominal"], s0_nominal)[-1] if s0_nominal
+                              else float("nan")),
+            "warm_path_on_perturbed": 1.0 - moved / s0 if moved else float("nan"),
+            "warm_path_scores": [r.score for r in transferred[seed]],
+            "cold_first": c[0], "cold_final": target, "warm_first": w[0],
+            "warm_first_is_warm_path": warm_trials[0].result.path == warms[seed].path,
+            "warm_final": w[-1], "warm_trials_run": len(w), "warm_trials_to_cold_final": reached,
+            "cold_trials": len(c), "cold_curve": c, "warm_curve": w})
+    learner = args.learner or load_learner_config(CONFIG / "learner.yaml").kind
+    print(f"\nwarm vs cold on the perturbed board ({', '.join(PERTURBED_BOARD)}), learner "
+          f"{learner}, nominal run {args.sim_budget} trials, perturbed runs {args.budget} "
+          f"trials each, warm start factor {args.warm_start_factor:g}; reductions against "
+          f"the initial path's |S_0| on each board (the same S_0 for cold and warm)")
+    print(f"{'seed':>4} {'nominal':>8} {'warm path':>9} {'cold 1st':>9} {'cold final':>10} "
+          f"{'warm 1st':>9} {'warm last':>14} {'warm trials to cold final':>26}")
     ratios = []
     for r in rows:
         if "why" in r:
@@ -185,11 +367,20 @@ def warm(args: argparse.Namespace) -> None:
             continue
         k = r["warm_trials_to_cold_final"]
         ratios.append(k / r["cold_trials"] if k else np.inf)
-        print(f"{r['seed']:4d} {100 * r['cold_final']:9.1f}% {100 * r['warm_first']:8.1f}% "
-              f"{100 * r['warm_final']:9.1f}% {('not reached' if k is None else k):>26}")
+        first = _pct(r["warm_first"]) + ("" if r["warm_first_is_warm_path"] else "*")
+        needed = "not reached" if k is None else f"{k} of {r['cold_trials']}"
+        print(f"{r['seed']:4d} {_pct(r['nominal_final']):>8} "
+              f"{_pct(r['warm_path_on_perturbed']):>9} {_pct(r['cold_first']):>9} "
+              f"{_pct(r['cold_final']):>10} {first:>9} "
+              f"{_pct(r['warm_final']) + ' @' + str(r['warm_trials_run']):>14} "
+              f"{needed:>26}")
+    print("nominal: the nominal run's best on its board; warm path: that path on the perturbed "
+          f"board before learning (mean of {INITIAL_RUNS}); * the warm run's first trial is not "
+          "the warm path; warm last @k: after the k trials run (without --full the warm run "
+          "stops at the end of the generation that reached the cold run's final reduction)")
     if ratios:
         print(f"median warm trials / cold trials: {float(np.median(ratios)):.2f} "
-              "(target <= 0.33)")
+              f"(target <= 0.33); load average at the end {os.getloadavg()[0]:.1f}")
     FsPath(args.json).write_text(json.dumps({"args": vars(args), "runs_dir": str(out),
                                              "load_end": os.getloadavg(), "rows": rows},
                                             indent=1, default=str))
@@ -205,14 +396,23 @@ def main() -> None:
     sp.add_argument("--population", type=int, default=8)
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--learner", default="")
+    sp.add_argument("--ceiling-units", type=int, default=4,
+                    help="units of fixed work of each kind for the machine's ceiling")
+    sp.add_argument("--json", default="", help="write the measurements to this file")
     wp = sub.add_parser("warm")
     wp.add_argument("--task", default="spc1")
     wp.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     wp.add_argument("--sim-budget", type=int, default=24)
     wp.add_argument("--budget", type=int, default=24)
     wp.add_argument("--workers", type=int, default=2)
-    wp.add_argument("--learner", default="cmaes")
+    wp.add_argument("--learner", default="", help="learner kind (default: learner.yaml's)")
     wp.add_argument("--warm-start-factor", type=float, default=1.0)
+    wp.add_argument("--sim-seed-offset", type=int, default=100,
+                    help="the nominal run of seed S learns with seed S + this (not the "
+                    "perturbed runs' own draws: with equal seeds the cold run re-draws the "
+                    "nominal run's candidates and finds its best path by replaying it)")
+    wp.add_argument("--full", action="store_true", help="run the warm run's whole budget "
+                    "(default: a generation at a time until it reaches the cold run's final)")
     wp.add_argument("--out", default="", help="directory of the run directories (default: a "
                     "new temporary one)")
     wp.add_argument("--json", default="offline_warm.json")
