@@ -29,7 +29,10 @@ worker processes and after other tasks' jobs, gives identical scores, trial by t
 holds a fingerprint of what a trial depends on (CODE_PATHS: the simulator, the learners, the
 score, the path/execution code the simulator runs, the C++ core, the board, robot and task
 files; Python compared without comments and docstrings, YAML as data) and the bench's own
-protocol constants (PROTOCOL), and a difference is named file by file. Without --resume an
+protocol constants (PROTOCOL), and a difference is named file by file (each run records the
+fingerprint it ran with). ``--accept-code-change`` continues a file whose code changed outside
+the learners only after one stored initial path per task re-runs with the path and scores the
+file holds, exactly (recorded in the session's meta). Without --resume an
 existing --json file with runs is refused (not overwritten). Jobs run most informative first,
 so a partial run is already a comparison: all tasks, own initial paths, the first five seeds,
 ga and bo; then the perturbed initial paths; then the other learners; then further seeds.
@@ -220,7 +223,7 @@ def learn(job: dict[str, Any]) -> dict[str, Any]:
             if learner.trials in CHECKPOINTS:
                 checkpoints[str(learner.trials)] = _checkpoint(job, best, s0)
             t = time.perf_counter()
-    return {key: job[key] for key in (*KEY_FIELDS, "config")} | {
+    return {key: job[key] for key in (*KEY_FIELDS, "config", "code")} | {
         "s0": s0, "trials": learner.trials, "failed_share": failed / max(learner.trials, 1),
         "wall_per_trial": wall / max(learner.trials, 1),
         "learner_per_trial": own / max(learner.trials, 1), "curve": curve, "told": told,
@@ -349,9 +352,12 @@ def code_fingerprint(root: FsPath = PACKAGE_ROOT, paths: Sequence[str] = CODE_PA
 
 
 def check_resumable(old: Mapping[str, Any], code: Mapping[str, Any],
-                    protocol: Mapping[str, Any], filename: str) -> None:
-    """Raises ValueError, naming what differs, unless the meta `old` of an earlier bench file
-    was made with the same code fingerprint and protocol."""
+                    protocol: Mapping[str, Any], filename: str,
+                    accept_change: bool = False) -> list[str]:
+    """The files whose code differs from the meta `old` of an earlier bench file ([]: the
+    same code). Raises ValueError, naming what differs, when the protocol differs or the code
+    does, unless `accept_change` and no learner's code changed (the caller then re-runs
+    initial paths to show that the trials did not change: replay_starts)."""
     old_code = old.get("code")
     if not isinstance(old_code, Mapping) or "hash" not in old_code:
         raise ValueError(f"--resume {filename}: the file holds no code fingerprint (made by an "
@@ -364,10 +370,17 @@ def check_resumable(old: Mapping[str, Any], code: Mapping[str, Any],
                for k in changed}
         what = (", ".join(f"{k} ({how[k]})" for k in changed[:6])
                 + (", ..." if len(changed) > 6 else ""))
-        raise ValueError(f"--resume {filename}: made with other simulator/learner code (commit "
-                         f"{str(old.get('commit', '?'))[:12]}): {len(changed)} file(s) differ: "
-                         f"{what}; its runs are not comparable with this code's: check that "
-                         f"code out or start a new --json file")
+        learners = [k for k in changed if k.startswith("src/harness_learning/learners/")]
+        if not accept_change or learners:
+            hint = ("" if learners else "; if the change cannot alter a trial, "
+                    "--accept-code-change continues the file once one initial path per task "
+                    "re-runs with the scores it holds")
+            raise ValueError(f"--resume {filename}: made with other simulator/learner code "
+                             f"(commit {str(old.get('commit', '?'))[:12]}): {len(changed)} "
+                             f"file(s) differ: {what}; its runs are not comparable with this "
+                             f"code's: check that code out or start a new --json file{hint}")
+    else:
+        changed = []
     ours = json.loads(json.dumps(protocol))
     theirs = old.get("protocol")
     if theirs != ours:
@@ -376,6 +389,30 @@ def check_resumable(old: Mapping[str, Any], code: Mapping[str, Any],
         raise ValueError(f"--resume {filename}: made with another bench protocol: "
                          + ", ".join(f"{k} {(theirs or {}).get(k)!r} (now {ours.get(k)!r})"
                                      for k in keys))
+    return changed
+
+
+def replay_jobs(starts: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """One stored initial path per task (an own one where there is one) to re-evaluate after
+    an accepted code change: the START_FIELDS of each."""
+    chosen: dict[str, Mapping[str, Any]] = {}
+    for s in sorted(starts, key=lambda s: (INITIALS.index(s["initial"]), s["seed"])):
+        chosen.setdefault(s["task"], s)
+    return [{k: s[k] for k in START_FIELDS} for _, s in sorted(chosen.items())]
+
+
+def replay_mismatch(stored: Sequence[Mapping[str, Any]],
+                    again: Sequence[Mapping[str, Any]]) -> str:
+    """"" when every re-evaluated initial path has the stored path, tries and scores exactly,
+    else what differs first."""
+    by_key = {start_key(s): s for s in stored}
+    for new in again:
+        old = by_key[start_key(new)]
+        for field in ("path", "tries", "scores"):
+            if old[field] != new[field]:
+                return (f"{new['task']} {new['initial']} seed {new['seed']}: {field} "
+                        f"{str(old[field])[:120]} stored, {str(new[field])[:120]} now")
+    return ""
 
 
 # --- summary ------------------------------------------------------------------------------
@@ -494,14 +531,16 @@ def _git(*args: str) -> str:
         return ""
 
 
-def _earlier(filename: str, resume: bool, code: Mapping[str, Any]) -> dict[str, Any]:
-    """The meta and runs of the --json file to continue ({} for a new one); an existing file
-    with runs is only continued with --resume, and only when made with the same code."""
+def _earlier(filename: str, resume: bool, code: Mapping[str, Any],
+             accept_change: bool = False) -> tuple[dict[str, Any], list[str]]:
+    """The meta and runs of the --json file to continue ({} for a new one) and the files whose
+    code changed since (check_resumable); an existing file with runs is only continued with
+    --resume, and only when made with the same code (or an accepted change)."""
     f = FsPath(filename)
     if not f.exists():
         if resume:
             print(f"--resume: {filename} does not exist yet; starting it")
-        return {}
+        return {}, []
     try:
         old = json.loads(f.read_text())
     except (OSError, ValueError) as e:
@@ -512,12 +551,12 @@ def _earlier(filename: str, resume: bool, code: Mapping[str, Any]) -> dict[str, 
         if old["runs"] or old.get("initial_paths"):
             raise SystemExit(f"--json {filename} holds {len(old['runs'])} runs: pass --resume "
                              f"to continue it, or name another file")
-        return {}
+        return {}, []
     try:
-        check_resumable(old, code, PROTOCOL, filename)
+        changed = check_resumable(old, code, PROTOCOL, filename, accept_change)
     except ValueError as e:
         raise SystemExit(str(e)) from e
-    return old
+    return old, changed
 
 
 def main() -> None:
@@ -537,6 +576,10 @@ def main() -> None:
     ap.add_argument("--resume", action="store_true",
                     help="continue the --json file (made with the same code): keep its runs and "
                          "initial paths, run only the missing ones")
+    ap.add_argument("--accept-code-change", action="store_true",
+                    help="with --resume: continue a file made with other code (not the "
+                         "learners') when one stored initial path per task re-runs with the "
+                         "same path and scores; recorded in the file's sessions")
     args = ap.parse_args()
     if args.summarise:
         runs = json.loads(FsPath(args.summarise).read_text())["runs"]
@@ -553,7 +596,7 @@ def main() -> None:
                              f"{', '.join(LEARNERS)} and KEY a learner.yaml key")
         LEARNERS[learner][key] = type(base[key])(value)
     code = code_fingerprint()
-    old = _earlier(args.json, args.resume, code)
+    old, changed = _earlier(args.json, args.resume, code, args.accept_code_change)
     runs: list[dict[str, Any]] = list(old.get("runs", []))
     starts: list[dict[str, Any]] = list(old.get("initial_paths", []))
     session = {"args": vars(args), "commit": _git("rev-parse", "HEAD"),
@@ -561,7 +604,7 @@ def main() -> None:
                                  "config/board.yaml"),
                "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
                            "load_start": os.getloadavg()},
-               "started": time.time(), "runs_before": len(runs)}
+               "started": time.time(), "runs_before": len(runs), "code": code["hash"]}
     meta = {**{k: v for k, v in old.items() if k not in ("summary", "runs")},
             "code": code, "protocol": PROTOCOL, "score_kind": base["score_kind"],
             "learners": LEARNERS, "sessions": [*old.get("sessions", []), session]}
@@ -582,6 +625,16 @@ def main() -> None:
     # harness_learning.sim.offline's pool (spawned workers given the devel space's package, each
     # building its own world; a worker that dies costs its job only, run again in a new one)
     with WorkerPool(max(1, min(args.workers, len(jobs)))) as pool:
+        if changed:
+            again = pool.map(initial_path, replay_jobs(starts))
+            why = replay_mismatch(starts, again)
+            if why:
+                raise SystemExit(f"--accept-code-change: the changed code ({', '.join(changed)}) "
+                                 f"changes the trials: {why}; start a new --json file")
+            session["accepted_change"] = {"files": changed, "from": old["code"]["hash"],
+                                          "replayed": [start_key(s) for s in again]}
+            print(f"code change accepted: {', '.join(changed)}; {len(again)} initial paths "
+                  f"re-ran with the stored scores", flush=True)
         for start in pool.imap_unordered(initial_path, wanted):
             starts.append(start)
             _write(args.json, meta, runs)
@@ -592,7 +645,8 @@ def main() -> None:
             if start["path"] is None or not all(x > scoring.FAILURE_SCORE
                                                 for x in start["scores"]):
                 continue
-            learn_jobs.append({**j, "path": start["path"], "initial_scores": start["scores"]})
+            learn_jobs.append({**j, "path": start["path"], "initial_scores": start["scores"],
+                               "code": code["hash"]})
         unusable = sorted({start_key(j) for j in jobs} - {start_key(j) for j in learn_jobs})
         for key in unusable:
             s = by_key[key]

@@ -124,7 +124,7 @@ def test_resume_refuses_a_file_made_with_other_code_naming_the_files(tmp_path):
     code = bench.code_fingerprint(root)
     meta = {"code": code, "protocol": bench.PROTOCOL, "commit": "0123456789abcdef0123"}
     old = json.loads(json.dumps(meta))  # as the file holds it
-    bench.check_resumable(old, code, bench.PROTOCOL, "f.json")  # same code: fine
+    assert bench.check_resumable(old, code, bench.PROTOCOL, "f.json") == []  # same code
     bo = root / "src/harness_learning/learners/bo.py"
     bo.write_text(bo.read_text() + "\nP_SAFE = 0.7\n")
     (root / "config/tasks/spc2.yaml").write_text("name: spc2\n")
@@ -132,6 +132,15 @@ def test_resume_refuses_a_file_made_with_other_code_naming_the_files(tmp_path):
                        r"\(commit 0123456789ab\): 2 file\(s\) differ: config/tasks/spc2.yaml "
                        r"\(new\), src/harness_learning/learners/bo.py \(changed\)"):
         bench.check_resumable(old, bench.code_fingerprint(root), bench.PROTOCOL, "f.json")
+    # --accept-code-change: never for a learner's code
+    with pytest.raises(ValueError, match="learners/bo.py"):
+        bench.check_resumable(old, bench.code_fingerprint(root), bench.PROTOCOL, "f.json",
+                              accept_change=True)
+    bo.write_text(bo.read_text().replace("\nP_SAFE = 0.7\n", ""))
+    with pytest.raises(ValueError, match="--accept-code-change continues the file once"):
+        bench.check_resumable(old, bench.code_fingerprint(root), bench.PROTOCOL, "f.json")
+    assert bench.check_resumable(old, bench.code_fingerprint(root), bench.PROTOCOL, "f.json",
+                                 accept_change=True) == ["config/tasks/spc2.yaml"]
     with pytest.raises(ValueError, match="holds no code fingerprint"):
         bench.check_resumable({"commit": "abc", "sim_dirty": ""}, code, bench.PROTOCOL, "f.json")
     with pytest.raises(ValueError, match=r"another bench protocol: reruns 3 \(now 5\)"):
@@ -141,14 +150,14 @@ def test_resume_refuses_a_file_made_with_other_code_naming_the_files(tmp_path):
 def test_an_existing_file_is_continued_only_with_resume(tmp_path):
     code = bench.code_fingerprint()
     f = tmp_path / "bench.json"
-    assert bench._earlier(str(f), True, code) == {}  # a first session with --resume
+    assert bench._earlier(str(f), True, code) == ({}, [])  # a first session with --resume
     jobs = _jobs()
     f.write_text(json.dumps({"code": code, "protocol": bench.PROTOCOL,
                              "runs": [_run_of(j) for j in jobs[:3]], "initial_paths": []}))
     with pytest.raises(SystemExit, match="holds 3 runs: pass --resume"):
         bench._earlier(str(f), False, code)
-    old = bench._earlier(str(f), True, code)
-    assert bench.pending(jobs, old["runs"]) == jobs[3:]
+    old, changed = bench._earlier(str(f), True, code)
+    assert bench.pending(jobs, old["runs"]) == jobs[3:] and changed == []
     with pytest.raises(SystemExit, match="other simulator/learner code"):
         bench._earlier(str(f), True, {"hash": "0" * 64, "files": {}})
     f.write_text("{not json")
@@ -174,3 +183,19 @@ def test_each_summary_row_says_over_how_many_seeds(capsys, monkeypatch):
     assert "seeds" in out.splitlines()[0] and "bo#2: budget 64" in out
     line = next(x for x in out.splitlines() if x.startswith("spc1   own       ga "))
     assert line.split()[3] == "3"
+
+
+def test_an_accepted_code_change_re_runs_one_stored_initial_path_per_task():
+    starts = [{"task": t, "initial": i, "seed": k, "score_kind": "peak_mean_variance",
+               "path": {"p": [t, i, k]}, "tries": 0 if i == "own" else 2,
+               "scores": [-100.0 - k, -101.0, -99.5]}
+              for t in ("spc1", "tpc1") for i in ("perturbed", "own") for k in (3, 1)]
+    jobs = bench.replay_jobs(starts)
+    assert [(j["task"], j["initial"], j["seed"]) for j in jobs] == [("spc1", "own", 1),
+                                                                    ("tpc1", "own", 1)]
+    again = [dict(next(s for s in starts if bench.start_key(s) == bench.start_key(j)))
+             for j in jobs]
+    assert bench.replay_mismatch(starts, again) == ""
+    again[1] = {**again[1], "scores": [-101.0, -101.5, -99.5]}  # one run changed
+    assert bench.replay_mismatch(starts, again) == (
+        "tpc1 own seed 1: scores [-101.0, -101.0, -99.5] stored, [-101.0, -101.5, -99.5] now")
