@@ -40,7 +40,7 @@ ga and bo; then the perturbed initial paths; then the other learners; then furth
     python bench/learner_bench.py [--tasks spc1 tpc1] [--seeds 0 1 2] [--budget 64]
         [--learners ga cmaes random bo] [--initial own perturbed] [--workers 2]
         [--json learner_bench.json] [--plot learner_bench.png] [--set bo.budget=32 ...]
-        [--resume]
+        [--resume [--accept-code-change]]
     python bench/learner_bench.py --summarise learner_bench.json   # table + plot of a (partial) run
 """
 
