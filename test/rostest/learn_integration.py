@@ -5,7 +5,8 @@ trust-region BO (learn_integration_bo.test).
 
 Parameters: ~run_dir; ~trials: the trials of the run (its budget); ~learner: the kind the run
 must have learned with (learn.launch's learner:=); ~population: paths per generation (the
-GA's population, bo's batch), checked against the checkpoint's learner config; ~task_file.
+GA's population, bo's batch), checked against the checkpoint's learner config; ~task_file;
+~evaluation_runs: the run's evaluation_runs (0: no evaluation.jsonl).
 
 Waits (wall clock) until the supervisor has written its report, then checks every line of
 trials.jsonl, the checkpoint (a learner that resumes from it), best_path.yaml, the report
@@ -41,6 +42,7 @@ class LearnIntegrationTest(unittest.TestCase):
         cls.population = int(rospy.get_param("~population"))
         cls.kind = str(rospy.get_param("~learner"))
         cls.task = load_task(rospy.get_param("~task_file"))
+        cls.evaluation_runs = int(rospy.get_param("~evaluation_runs", 0))
         deadline = time.monotonic() + WAIT
         report = cls.run_dir / "report.md"
         while not report.exists() and time.monotonic() < deadline and not rospy.is_shutdown():
@@ -107,6 +109,22 @@ class LearnIntegrationTest(unittest.TestCase):
     def test_report_figures_and_table_are_written(self):
         for name in ("scores.png", "forces.png", "paths.png", "report.md"):
             self.assertGreater((self.run_dir / name).stat().st_size, 0, name)
+
+    def test_the_evaluation_reran_the_initial_and_the_learned_path_after_learning(self):
+        file = self.run_dir / "evaluation.jsonl"
+        if not self.evaluation_runs:
+            self.assertFalse(file.exists())
+            return
+        runs = [json.loads(x) for x in file.read_text().splitlines()]
+        self.assertEqual([r["role"] for r in runs], ["initial", "result"] * self.evaluation_runs)
+        best = load_task(self.run_dir / "best_path.yaml").initial_path.positions
+        for r in runs:
+            positions = np.array([w["position"] for w in r["path"]["waypoints"]])
+            expected = self.task.initial_path.positions if r["role"] == "initial" else best
+            np.testing.assert_allclose(positions, expected, atol=1e-9)
+            self.assertTrue(r["success"] and r["insertion"], r["message"])
+        self.assertGreater(min(r["wall_time"] for r in runs), self.lines[-1]["wall_time"])
+        self.assertIn("of the evaluation after learning", (self.run_dir / "report.md").read_text())
 
     def test_markers_show_initial_every_explored_path_and_the_best(self):
         array = rospy.wait_for_message("/harness/paths", MarkerArray, timeout=10.0)
