@@ -16,6 +16,7 @@ import pytest
 import yaml
 
 from harness_learning import harness, harness_report
+from harness_learning.memory import RunMemory
 from harness_learning.path import load_task
 from harness_learning.sim import World, load_board_config
 from harness_learning.sim.offline.harness import OfflineHarness, OfflineSubPath, main
@@ -25,7 +26,7 @@ from harness_learning.sim.runner import Runner
 
 # Three trials per sub-path: a generation of two, then one: --stop-after 7 stops inside tpc1.
 ARGS = ["--harness", "--workers", "2", "--budget", "3", "--population", "2", "--elite", "1",
-        "--learner", "ga", "--seed", "3", "--no-report"]
+        "--learner", "ga", "--seed", "3", "--no-report", "--evaluation-runs", "1"]
 
 
 def _moved_spc1(runner: Runner) -> np.ndarray:
@@ -93,6 +94,10 @@ def test_a_harness_stopped_in_its_third_sub_path_and_resumed_routes_every_cable(
         lines = _lines(root / name)
         assert [json.loads(x)["trial"] for x in lines] == [0, 1, 2]  # complete, none repeated
         assert lines[:len(before.get(name, []))] == before.get(name, [])  # kept as they were
+        evaluation = RunMemory(root / name).read_evaluations()
+        assert [e.extra["role"] for e in evaluation] == ["initial", "result"]
+        np.testing.assert_allclose(evaluation[1].result.path.positions,
+                                   load_task(root / name / "best_path.yaml").initial_path.positions)
     state = hdir.read_state()
     assert state.final == "done" and sorted(state.finished) == sorted(plan.names)
     records = hdir.final_records()

@@ -55,7 +55,7 @@ from harness_learning import harness
 from harness_learning.learners import load_learner_config
 from harness_learning.learning_loop import Trial
 from harness_learning.sim.offline import learn
-from harness_learning.sim.offline.learn import OfflineLearning, make_pool
+from harness_learning.sim.offline.learn import OfflineLearning, evaluation_runs, make_pool
 from harness_learning.sim.offline.world_cell import SETTLE_TIME, WorldSpec, trial_noise_seed
 from harness_learning.trial_log import TrialClock
 
@@ -130,7 +130,8 @@ class OfflineHarness:
         return argparse.Namespace(**{**vars(self.args), "task": sub.name,
                                      "tasks_dir": str(sub.file.parent),
                                      "run_dir": str(self.dir.run_dir(sub.name)),
-                                     "resume": resume, "warm_start": "", "harness": False})
+                                     "resume": resume, "warm_start": "", "harness": False,
+                                     "evaluation_runs": evaluation_runs(self.args)})
 
     # --- learning ----------------------------------------------------------------------
 

@@ -54,6 +54,7 @@ from harness_learning.sim.offline.world_cell import (
 from harness_learning.trial_log import (
     TrialClock,
     best_score,
+    evaluation_line,
     initial_score,
     progress_line,
     trial_line,
@@ -95,6 +96,10 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--ray-address", default="", help="Ray cluster (default: start a local one)")
     ap.add_argument("--no-noise", action="store_true", help="simulated sensor without noise")
     ap.add_argument("--no-report", action="store_true", help="do not write the report")
+    ap.add_argument("--evaluation-runs", type=int, default=-1, metavar="N",
+                    help="after learning, run the initial and the learned path N times more "
+                    "each (evaluation.jsonl, the report's rows); -1: 2 with --harness (as "
+                    "harness.launch), else 0")
     ap.add_argument("--harness", action="store_true",
                     help="learn a whole harness (its sub-paths in order, then the final run)")
     ap.add_argument("--harness-config", default=str(CONFIG / "harness.yaml"),
@@ -181,7 +186,25 @@ class OfflineLearning:
         self.loop = LearningLoop(self.learner, cell, self.memory, self.task,
                                  on_trial=self.on_trial, interrupted=self.interrupted)
         self._started = time.monotonic()
-        return self.loop.run()
+        reasons = self.loop.run()
+        runs = evaluation_runs(self.args)
+        if "shutdown" in reasons or not runs:
+            return reasons
+        print(f"evaluation: the initial and the learned path, {runs} runs each", flush=True)
+        records = self.loop.evaluate(runs)
+        if self.interrupted():
+            return {**reasons, "shutdown": True}
+        print(f"evaluation: {evaluation_line(records)}", flush=True)
+        return reasons
+
+
+def evaluation_runs(args: argparse.Namespace) -> int:
+    """The evaluation runs of each path after learning (--evaluation-runs; -1: 2 for a
+    harness, 0 for one task)."""
+    n = int(args.evaluation_runs)
+    if n < -1:
+        raise ValueError(f"--evaluation-runs must be >= 0 (or -1), got {n}")
+    return n if n >= 0 else (2 if args.harness else 0)
 
 
 def _task_file(task: str, tasks_dir: str) -> FsPath:
