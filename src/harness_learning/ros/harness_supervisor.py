@@ -69,6 +69,8 @@ from harness_learning.trial_log import TrialClock
 SIM_NODE = "/sim_node"
 BACK_HEIGHT = 0.1  # [m] above the clip the fingers let go, on the way back from the picture
 MAX_GRIP_SHIFT = 0.01  # [m] farthest from a task's start the fingers may take a moved bundle
+MIN_CARRY = 0.001  # [m] a bundle lying nearer its start than this is grasped where it lies
+# (a move shorter than this has no duration: the server would time out waiting for a sample)
 PATHS_TOPIC = "/harness/harness_paths"
 REMIND_EVERY = 60.0  # [s] wall: the operator's instructions are logged again while waiting
 
@@ -234,6 +236,8 @@ class HarnessSupervisor:
         self._call(self.cell._release, "release")
         moves = [(np.array([start, grip]), "to the bundle"), (None, ""),
                  (np.array([grip, start]), "to the start")]
+        if np.linalg.norm(grip - start) < MIN_CARRY:  # where it lies: grasp again, no move
+            moves = [(None, "")]
         for points, what in moves:
             if points is None:
                 self._call(self.cell._grasp, f"grasp of cable {task.cable} where it lies")
