@@ -92,8 +92,10 @@ class Supervisor:
                           self.learner.trials, self.learner.generation)
         else:
             c = self.learner.config
-            rospy.loginfo("new run in %s (learner %s, population %d, seed %d)", params.run_dir,
-                          c.kind, c.population, c.seed)
+            per_generation = (f"batch {c.batch}" if c.kind == "bo"
+                              else f"population {c.population}")
+            rospy.loginfo("new run in %s (learner %s, %s, seed %d)", params.run_dir, c.kind,
+                          per_generation, c.seed)
         self.cell = build_cell(params, self.task, bag_recorder(params))
         self._markers = rospy.Publisher("/harness/paths", MarkerArray, queue_size=1, latch=True)
         self.loop = LearningLoop(self.learner, self.cell, self.memory, self.task,

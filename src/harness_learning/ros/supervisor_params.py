@@ -27,9 +27,10 @@ class SupervisorParams:
     initial and the learned path are each run this many times more (evaluation.jsonl, the
     report's rows; 0: none); resume: continue the run
     in run_dir; warm_start: a run directory of the same task (e.g. learn_offline's) whose best
-    path and final search step × warm_start_factor a new run starts from ("" : none; ignored
-    on resume; harness_learning.warm_start); sim: the simulation cell (restore by
-    reset_service) else the robot cell (restore by the robot restore path and grasp_service);
+    path (the GA: its elite paths) and final search step × warm_start_factor a new run
+    starts from ("" : none; ignored on resume; harness_learning.warm_start); sim: the
+    simulation cell (restore by reset_service) else the robot cell (restore by the robot
+    restore path and grasp_service);
     lift [m]: rise above the end before the picture move; move_speed [m/s] of the picture and
     restore moves; action_timeout [s] (ROS time) of one ExecutePath; connect_timeout [s] for
     the servers; restore_settle [s] (ROS time) of waiting after a simulation reset;
