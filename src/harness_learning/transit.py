@@ -126,6 +126,13 @@ class TransitGoal:
     time_limit: float = 0.0  # [s] 0: the config's
 
 
+#: [s] wall-clock budget of one goal-pose IK solve. The kinematics' own limit (robot.yaml
+#: ik_time_limit, 5 ms) suits the per-point solves of a path; a MoveTo goal is solved once, and
+#: under load 5 ms could run out before the first restart and call a reachable pose out of
+#: reach. Its restarts (ik_restarts) bound the work; this only keeps a stall from hanging.
+GOAL_IK_TIME_LIMIT = 1.0
+
+
 def collision_free_ik(kinematics: Any, planner: Any, pose: np.ndarray, seeds: list[np.ndarray],
                       attempts: int, seed: int = 0) -> np.ndarray:
     """Joints for the TCP pose (4, 4) that are valid for the planner: the given seeds first,
@@ -138,7 +145,8 @@ def collision_free_ik(kinematics: Any, planner: Any, pose: np.ndarray, seeds: li
     for i in range(attempts):
         q0 = seeds[i] if i < len(seeds) else lo + rng.random(lo.size) * (hi - lo)
         try:
-            q = np.asarray(kinematics.inverse(pose, q0), dtype=float)
+            q = np.asarray(kinematics.inverse(pose, q0, time_limit=GOAL_IK_TIME_LIMIT),
+                           dtype=float)
         except ValueError as error:  # the IK's own random restarts found nothing: unreachable
             raise GoalError(f"goal pose at ({where}) m is out of reach: {error}") from error
         why = planner.why_invalid(q, "goal")
