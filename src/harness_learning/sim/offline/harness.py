@@ -55,7 +55,12 @@ from harness_learning import harness
 from harness_learning.learners import load_learner_config
 from harness_learning.learning_loop import Trial
 from harness_learning.sim.offline import learn
-from harness_learning.sim.offline.learn import OfflineLearning, evaluation_runs, make_pool
+from harness_learning.sim.offline.learn import (
+    OfflineLearning,
+    ended_by,
+    evaluation_runs,
+    make_pool,
+)
 from harness_learning.sim.offline.world_cell import SETTLE_TIME, WorldSpec, trial_noise_seed
 from harness_learning.trial_log import TrialClock
 
@@ -257,13 +262,8 @@ def run_harness(args: argparse.Namespace) -> int:
                   f"{args.stop_after}); --resume continues", flush=True)
             return STOPPED
         missed = offline.final_run()
-    except KeyboardInterrupt:
-        print(f"learn_offline: interrupted; the finished trials are in {args.run_dir} "
-              "(--resume continues)", file=sys.stderr)
-        return 130
-    except (RuntimeError, ValueError, OSError) as error:
-        print(f"learn_offline: {error}", file=sys.stderr)
-        return 1
+    except (KeyboardInterrupt, RuntimeError, ValueError, OSError) as error:
+        return ended_by(error, args.run_dir)
     if not args.no_report:
         from harness_learning import harness_report
 

@@ -198,6 +198,17 @@ class OfflineLearning:
         return reasons
 
 
+def ended_by(error: BaseException, run_dir: str) -> int:
+    """The message and exit status of a run that `error` ended: 130 for Ctrl-C (the finished
+    trials are kept, --resume continues), 1 for anything else."""
+    if isinstance(error, KeyboardInterrupt):
+        print(f"learn_offline: interrupted; the finished trials are in {run_dir} "
+              "(--resume continues)", file=sys.stderr)
+        return 130
+    print(f"learn_offline: {error}", file=sys.stderr)
+    return 1
+
+
 def evaluation_runs(args: argparse.Namespace) -> int:
     """The evaluation runs of each path after learning (--evaluation-runs; -1: 2 for a
     harness, 0 for one task)."""
@@ -228,13 +239,8 @@ def main(argv: list[str] | None = None) -> int:
         print(learning.describe(), flush=True)
         with make_pool(args.backend, args.workers, learning.spec, args.ray_address) as pool:
             reasons = learning.run(pool)
-    except KeyboardInterrupt:
-        print(f"learn_offline: interrupted; the finished trials are in {args.run_dir} "
-              "(--resume continues)", file=sys.stderr)
-        return 130
-    except (RuntimeError, ValueError, OSError) as error:
-        print(f"learn_offline: {error}", file=sys.stderr)
-        return 1
+    except (KeyboardInterrupt, RuntimeError, ValueError, OSError) as error:
+        return ended_by(error, args.run_dir)
     print(f"learning stopped: {reasons}; run directory {args.run_dir}", flush=True)
     if not args.no_report:
         from harness_learning import report
