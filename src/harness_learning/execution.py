@@ -23,6 +23,9 @@ from harness_learning.server_config import ServerConfig
 from harness_learning.waypoint_timing import measured_waypoint_times  # noqa: F401
 
 QUATERNION_TOLERANCE = 1e-3  # largest accepted | |q| - 1 | of a path orientation
+# [rad] least joint motion (Euclidean, over the 7 joints) of an executable plan: 10x the rest
+# tolerance of measured_waypoint_times, about 0.25 mm of TCP travel near the board's tasks.
+MIN_JOINT_MOTION = 1e-3
 WRENCH_COMPONENTS = ("force.x", "force.y", "force.z", "torque.x", "torque.y", "torque.z")
 
 
@@ -176,8 +179,9 @@ def plan_path(kinematics: Any, q_start: np.ndarray, request: PathRequest,
     """Plans the straight-segment path from q_start (7,) [rad] with the core kinematics.
 
     request must be validated (base frame). The core's ValueError (unreachable waypoint,
-    joint jump) becomes a GoalError carrying its message; so does a plan with non-finite
-    times or joints or (given max_duration [s]) one that lasts longer.
+    joint jump) becomes a GoalError carrying its message; so does a plan that would not move
+    the arm (check_motion), one with non-finite times or joints, one of duration 0 or (given
+    max_duration [s]) one that lasts longer.
     """
     try:
         path = kinematics.cartesian_path(np.asarray(q_start, dtype=float), request.positions,
@@ -190,19 +194,50 @@ def plan_path(kinematics: Any, q_start: np.ndarray, request: PathRequest,
         raise GoalError(f"planning failed: {quote(error)}") from error
     plan = Plan(times=times, joints=joints, positions=positions,
                 waypoint_indices=np.asarray(path.waypoint_indices, dtype=int))
+    check_motion(plan, request.positions, request.frame)
     check_plan(plan, max_duration, f"path.speed {request.speed:g} m/s")
     return plan
 
 
+def check_motion(plan: Plan, waypoints: np.ndarray, frame: str = "panda_link0") -> None:
+    """GoalError when the plan would not move the arm: its joints stay within
+    MIN_JOINT_MOTION [rad] (Euclidean) of its first point, e.g. every waypoint (M, 3) [m] in
+    frame within a fraction of a millimetre of the start TCP, or a plan of one point.
+
+    Such a motion cannot be measured (no departure from the start in the joint states, no
+    wrench sample between departure and arrival), so the server refuses it before anything
+    moves. A turn of the TCP in place moves the joints and passes. A plan with non-finite
+    joints is left to check_plan.
+    """
+    joints = np.asarray(plan.joints, dtype=float).reshape(-1, 7)
+    if joints.size == 0 or not np.all(np.isfinite(joints)):
+        return
+    motion = float(np.max(np.linalg.norm(joints - joints[0], axis=1)))
+    if motion >= MIN_JOINT_MOTION:
+        return
+    start = np.asarray(plan.positions, dtype=float).reshape(-1, 3)[0]
+    extent = float(np.max(np.linalg.norm(np.asarray(waypoints, dtype=float).reshape(-1, 3)
+                                         - start, axis=1)))
+    raise GoalError(f"path.waypoints lie within {extent * 1e3:.3f} mm of the start (the TCP at "
+                    f"({', '.join(f'{v:.4f}' for v in start)}) m in {frame}): the plan moves "
+                    f"the joints {motion:.2g} rad < {MIN_JOINT_MOTION:g} rad, nothing to "
+                    "execute")
+
+
 def check_plan(plan: Plan, max_duration: float | None, cause: str = "the goal") -> None:
     """GoalError unless the plan's times rise from 0 and are finite, its joints are finite,
-    and its duration is <= max_duration [s] (None: no bound); cause names what set it."""
+    its duration is > 0 (a plan of duration 0 has nothing to execute: the monitor would call
+    it done before anything moved) and <= max_duration [s] (None: no bound); cause names
+    what set it."""
     times = np.asarray(plan.times, dtype=float)
     if times.size == 0 or not np.all(np.isfinite(times)) or not np.all(np.isfinite(plan.joints)):
         raise GoalError(f"{cause} gives a planned duration of "
                         f"{times[-1] if times.size else 'nothing'} s; a finite plan is needed")
     if times[0] != 0.0 or np.any(np.diff(times) < 0.0):
         raise GoalError(f"{cause} gives plan times that do not rise from 0 s")
+    if not plan.duration > 0.0:
+        raise GoalError(f"{cause} gives a planned duration of 0 s ({times.size} point(s)): "
+                        "nothing to execute")
     if max_duration is not None and plan.duration > max_duration:
         raise GoalError(f"{cause} gives a planned duration of {plan.duration:.4g} s > "
                         f"max_duration {max_duration:g} s")

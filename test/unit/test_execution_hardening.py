@@ -9,11 +9,13 @@ import yaml
 
 from harness_learning import core
 from harness_learning.execution import (
+    MIN_JOINT_MOTION,
     ForceRecorder,
     GoalError,
     PathRequest,
     Plan,
     ServerConfig,
+    check_motion,
     check_plan,
     check_start,
     measured_waypoint_times,
@@ -73,6 +75,83 @@ def test_a_plan_over_max_duration_or_not_finite_is_refused(kinematics) -> None:
     broken = Plan(times=np.array([0.0, np.inf]), joints=plan.joints[:2],
                   positions=plan.positions[:2], waypoint_indices=np.array([0, 1]))
     with pytest.raises(GoalError, match="planned duration of inf s; a finite plan"):
+        check_plan(broken, 600.0, "the transit")
+
+
+def tcp_pose(kinematics, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(3,) [m] TCP position and (4,) x, y, z, w orientation in panda_link0 at q (7,) [rad]."""
+    from harness_learning.rotations import matrix_to_quaternion
+
+    pose = np.asarray(kinematics.forward(q))
+    return pose[:3, 3].copy(), np.asarray(matrix_to_quaternion(pose[:3, :3]))
+
+
+def at_tcp(kinematics, q, offsets, speed=0.01, orientation=None) -> PathRequest:
+    """A validated request through the TCP at q plus each offset (M, 3) [m]."""
+    here, quat = tcp_pose(kinematics, q)
+    return validate_path(PathRequest("panda_link0", here + np.asarray(offsets, dtype=float),
+                                     quat if orientation is None else orientation, speed), CFG)
+
+
+@pytest.mark.parametrize(("offsets", "extent"), [
+    ([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]], "0.000"),  # a plan of one point, duration 0
+    ([[0.0, 0.0, 0.0], [1e-6, 0.0, 0.0]], "0.001"),  # 0.1 ms long, the joints do not move
+    ([[0.0, 0.0, 0.0], [0.0, 1e-4, 0.0], [0.0, 0.0, 0.0]], "0.100"),  # there and back
+])
+def test_a_path_that_would_not_move_the_arm_is_refused_naming_its_extent(
+        kinematics, offsets, extent) -> None:
+    here, _ = tcp_pose(kinematics, READY)
+    checked = at_tcp(kinematics, READY, offsets)
+    with pytest.raises(GoalError) as error:
+        plan_path(kinematics, READY, checked, CFG.cartesian_step, CFG.max_duration)
+    text = str(error.value)
+    assert text.startswith(f"path.waypoints lie within {extent} mm of the start (the TCP at "
+                           f"({here[0]:.4f}, {here[1]:.4f}, {here[2]:.4f}) m in panda_link0)")
+    assert f"rad < {MIN_JOINT_MOTION:g} rad, nothing to execute" in text
+
+
+def test_a_path_at_a_task_start_with_a_two_point_plan_of_duration_0_is_refused(kinematics):
+    # Away from the rest posture the planner gives two points 0 s apart, which check_plan
+    # alone (times not falling) let through: the monitor then called it done at once.
+    start = np.array([0.45, 0.1, 0.12])
+    down = validate_path(request(positions=[start + np.array([0.0, 0.0, 0.05]), start]), CFG)
+    q = plan_path(kinematics, READY, down, CFG.cartesian_step).joints[-1]
+    checked = at_tcp(kinematics, q, [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    with pytest.raises(GoalError, match=r"within 0.000 mm of the start .* moves the joints 0 rad"):
+        plan_path(kinematics, q, checked, CFG.cartesian_step)
+
+
+@pytest.mark.parametrize("offset", [[1e-3, 0.0, 0.0], [0.0, -1e-3, 0.0], [0.0, 0.0, 1e-3]])
+def test_a_one_millimetre_move_and_a_turn_in_place_are_planned(kinematics, offset) -> None:
+    # 1 mm: the harness supervisor's shortest carry (MIN_CARRY).
+    plan = plan_path(kinematics, READY, at_tcp(kinematics, READY, [[0.0, 0.0, 0.0], offset]),
+                     CFG.cartesian_step, CFG.max_duration)
+    motion = float(np.max(np.linalg.norm(plan.joints - plan.joints[0], axis=1)))
+    assert motion > 2.0 * MIN_JOINT_MOTION and plan.duration == pytest.approx(0.1)
+    from harness_learning.rotations import quaternion_from_axis_angle, quaternion_multiply
+
+    _, quat = tcp_pose(kinematics, READY)
+    turned = quaternion_multiply(quaternion_from_axis_angle((0.0, 0.0, 1.0), 0.05), quat)
+    turn = plan_path(kinematics, READY, at_tcp(kinematics, READY, [[0.0, 0.0, 0.0]] * 2,
+                                               orientation=turned), CFG.cartesian_step)
+    assert turn.duration > 0.0
+    assert np.max(np.linalg.norm(turn.joints - turn.joints[0], axis=1)) > 0.04
+
+
+def test_a_plan_of_duration_0_is_refused_and_non_finite_joints_left_to_check_plan() -> None:
+    joints = np.tile(READY, (2, 1))
+    joints[1, 0] += 0.1  # moves, but in no time
+    instant = Plan(times=np.zeros(2), joints=joints, positions=np.zeros((2, 3)),
+                   waypoint_indices=np.array([0, 1]))
+    check_motion(instant, np.zeros((2, 3)))
+    with pytest.raises(GoalError, match=r"the transit gives a planned duration of 0 s \(2 "
+                                        r"point\(s\)\): nothing to execute"):
+        check_plan(instant, 600.0, "the transit")
+    joints[1, 0] = np.nan
+    broken = Plan(times=np.array([0.0, 1.0]), joints=joints, positions=np.zeros((2, 3)),
+                  waypoint_indices=np.array([0, 1]))
+    check_motion(broken, np.zeros((2, 3)))
+    with pytest.raises(GoalError, match="planned duration of 1.0 s; a finite plan"):
         check_plan(broken, 600.0, "the transit")
 
 
