@@ -16,13 +16,18 @@ in two tasks of the same clip; the error names the files and the fields.
 Layout of the harness directory ``DIR``::
 
     harness.yaml         the plan (its cables and task names), written when the harness starts
-    harness_state.json   {"version", "finished": {task: {"reasons", "trials", "time"}},
-                         "final": "pending"|"running"|"done"}; replaced atomically
+    harness_state.json   {"version", "finished": {task: {"reasons", "trials", "time",
+                         "best_path"}}, "final": "pending"|"running"|"done"}; replaced
+                         atomically ("best_path": whether <task>/best_path.yaml existed when
+                         the sub-path finished; none does when no trial succeeded)
     <task>/              the run directory of each sub-path (harness_learning.memory)
     final/final.jsonl    one line per cable of the final run (fsync'ed)
 
 Which sub-path is next, what a resume skips and the learned paths come from these files only
-(:func:`next_step`). Positions [m] in the tasks' frame (panda_link0).
+(:func:`next_step`). A resume refuses, before anything moves, a finished sub-path whose
+best_path.yaml is missing although it had one (:meth:`HarnessDir.learned_sources`): every later
+start state and the final run are built from it. Positions [m] in the tasks' frame
+(panda_link0).
 """
 
 from __future__ import annotations
@@ -45,6 +50,7 @@ from harness_learning.quoting import quote_repr
 STATE_VERSION = 1
 STATE_FILE = "harness_state.json"
 PLAN_FILE = "harness.yaml"
+BEST_FILE = "best_path.yaml"  # a sub-path's learned path in its run directory (memory.py's)
 FINAL_DIR = "final"
 FINAL_FILE = "final.jsonl"
 #: [m] farthest sub-path 2's start may lie from sub-path 1's end (path.concatenate's).
@@ -233,9 +239,14 @@ class HarnessDir:
     def run_dir(self, name: str) -> FsPath:
         return self.root / name
 
+    def best_file(self, name: str) -> FsPath:
+        """`name`'s learned path: best_path.yaml of its run directory."""
+        return self.run_dir(name) / BEST_FILE
+
     def begin(self, resume: bool) -> HarnessState:
         """Start (a new harness: the directory holds no harness nor any sub-path's trials)
-        or resume (the directory's plan must be this one); returns the state."""
+        or resume (the directory's plan must be this one, every finished sub-path's learned
+        path present: :meth:`learned_sources`); returns the state."""
         if self.state_file.exists():
             if not resume:
                 raise HarnessError(f"harness directory {self.root} already holds "
@@ -245,7 +256,9 @@ class HarnessDir:
                 wanted = quote_repr(self.plan.to_dict())
                 raise HarnessError(f"{self.root / PLAN_FILE} routes {quote_repr(saved)}, not "
                                    f"the plan of {self.plan.source} {wanted}")
-            return self.read_state()
+            state = self.read_state()
+            self.learned_sources(state)
+            return state
         busy = [n for n in self.plan.names if RunMemory(self.run_dir(n)).has_progress()]
         if busy and not resume:
             raise HarnessError(f"{self.run_dir(busy[0])} already holds trials: resume the "
@@ -292,14 +305,55 @@ class HarnessDir:
         trials = RunMemory(self.run_dir(name)).read_trials(repair=False)
         spent = trials[-1].wall_time - trials[0].wall_time if trials else 0.0
         finished = {**state.finished, name: {"reasons": _jsonable(reasons),
-                                             "trials": len(trials), "time": spent}}
+                                             "trials": len(trials), "time": spent,
+                                             "best_path": self.best_file(name).is_file()}}
         new = HarnessState(finished, state.final)
         self.write_state(new)
         return new
 
+    def learned_sources(self, state: HarnessState) -> dict[str, str]:
+        """{finished sub-path: where its learned path comes from}: its best_path.yaml, or,
+        when it finished without one (no successful trial), its task file's initial path.
+
+        HarnessError naming the file when a finished sub-path's best_path.yaml is missing
+        although it had one: harness_state.json says so ("best_path"), or, in a state written
+        before that was recorded, its trials.jsonl holds a successful trial.
+        """
+        sources: dict[str, str] = {}
+        for sub in self.plan.sub_paths:
+            entry = state.finished.get(sub.name)
+            if entry is None:
+                continue
+            best = self.best_file(sub.name)
+            if best.is_file():
+                sources[sub.name] = str(best)
+                continue
+            had_best = entry.get("best_path") if isinstance(entry, Mapping) else None
+            if had_best is None:
+                had_best = self._had_success(sub.name)
+            if had_best:
+                raise HarnessError(
+                    f"{best}: missing, but {self.state_file} has sub-path {sub.name!r} finished "
+                    f"with a learned path there (every later sub-path's start and the final run "
+                    f"are built from it): restore the file, or remove {sub.name!r} from "
+                    f"'finished' in {self.state_file} to learn it again")
+            sources[sub.name] = f"{sub.file} (its initial path: no successful trial)"
+        return sources
+
+    def _had_success(self, name: str) -> bool:
+        """Whether `name`'s trials.jsonl holds a trial that succeeded and inserted."""
+        memory = RunMemory(self.run_dir(name))
+        try:
+            trials = memory.read_trials(repair=False)
+        except (OSError, ValueError) as error:
+            raise HarnessError(f"{memory.trials_file}: unreadable: {error}") from error
+        return any(t.result.ok for t in trials)
+
     def learned_path(self, name: str) -> hl_path.Path:
-        """The best path of `name`'s run directory (best_path.yaml), else its initial path."""
-        best = self.run_dir(name) / "best_path.yaml"
+        """The best path of `name`'s run directory (best_path.yaml), else its initial path
+        (not yet learned, or learned without a successful trial; a finished sub-path's missing
+        file is refused by :meth:`begin`)."""
+        best = self.best_file(name)
         sub = next(s for s in self.plan.sub_paths if s.name == name)
         if not best.is_file():
             return sub.task.initial_path

@@ -14,6 +14,7 @@ from harness_learning import harness
 from harness_learning import path as hl_path
 from harness_learning.learners.base import TrialResult
 from harness_learning.memory import RunMemory
+from harness_learning.scoring import FAILURE_SCORE
 
 ROOT = FsPath(__file__).resolve().parents[2]
 CONFIG = ROOT / "config" / "harness.yaml"
@@ -124,6 +125,50 @@ def test_next_sub_path_and_what_a_resume_skips(tmp_path):
         state2 = hd2.finish_sub_path(state2, s.name, {"budget": True})
     step = hd2.next_step(state2)
     assert (step.kind, step.cable_index) == ("final", 0)
+
+
+def test_a_resume_names_each_learned_path_and_refuses_a_missing_best_path(tmp_path):
+    plan = harness.load_plan(CONFIG)
+    hd = harness.HarnessDir(tmp_path / "run", plan)
+    state = hd.begin(resume=False)
+    (spc1, spc2) = plan.cables[0].sub_paths
+    memory = RunMemory(hd.run_dir("spc1"))
+    add_trials(memory, spc1.task, 2)
+    memory.save_best(spc1.task, spc1.task.initial_path, -1.0)
+    state = hd.finish_sub_path(state, "spc1", {"budget": True})
+    add_trials(RunMemory(hd.run_dir("spc2")), spc2.task, 1)  # no best path: none succeeded
+    state = hd.finish_sub_path(state, "spc2", {"budget": True})
+    assert (state.finished["spc1"]["best_path"], state.finished["spc2"]["best_path"]) == (
+        True, False)
+    resumed = harness.HarnessDir(tmp_path / "run", plan)
+    assert resumed.learned_sources(resumed.begin(resume=True)) == {
+        "spc1": str(tmp_path / "run" / "spc1" / "best_path.yaml"),
+        "spc2": f"{spc2.file} (its initial path: no successful trial)"}
+    hd.best_file("spc1").unlink()  # lost after spc1 finished
+    best = tmp_path / "run" / "spc1" / "best_path.yaml"
+    with pytest.raises(harness.HarnessError) as error:
+        harness.HarnessDir(tmp_path / "run", plan).begin(resume=True)
+    assert str(error.value).startswith(f"{best}: missing, but {hd.state_file} has sub-path "
+                                       "'spc1' finished with a learned path there")
+    # A state written before "best_path" was recorded: a successful trial means it had one.
+    doc = json.loads(hd.state_file.read_text())
+    for entry in doc["finished"].values():
+        del entry["best_path"]
+    hd.state_file.write_text(json.dumps(doc))
+    with pytest.raises(harness.HarnessError, match=r"spc1/best_path\.yaml: missing"):
+        harness.HarnessDir(tmp_path / "run", plan).begin(resume=True)
+    memory.trials_file.write_text("")  # spc1 without trials: nothing expected of it; spc2's
+    with pytest.raises(harness.HarnessError, match=r"spc2/best_path\.yaml: missing"):
+        harness.HarnessDir(tmp_path / "run", plan).begin(resume=True)  # trial succeeded
+    failed = TrialResult(path=spc2.task.initial_path, success=False, insertion=False,
+                         forces=np.zeros(0), score=FAILURE_SCORE, message="force limit exceeded")
+    spc2_memory = RunMemory(hd.run_dir("spc2"))
+    spc2_memory.trials_file.write_text("")
+    spc2_memory.append_trial(failed, 0, "squared")
+    resumed = harness.HarnessDir(tmp_path / "run", plan)
+    assert sorted(resumed.learned_sources(resumed.begin(resume=True))) == ["spc1", "spc2"]
+    np.testing.assert_array_equal(resumed.learned_path("spc1").positions,
+                                  spc1.task.initial_path.positions)
 
 
 def test_a_new_harness_refuses_a_directory_with_trials(tmp_path):

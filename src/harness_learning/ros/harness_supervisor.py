@@ -4,7 +4,9 @@ The ROS wiring of :mod:`harness_learning.harness`. For each sub-path not finishe
 skips the finished ones, harness_state.json) it builds the sub-path's start state from the
 *learned* paths of the sub-paths before it, then runs the ordinary learning
 (:class:`~harness_learning.ros.supervisor.Supervisor`, its cell and loop) in ``DIR/<task>/``
-(resumed from its checkpoint when it holds trials). Then the final run: from the start state,
+(resumed from its checkpoint when it holds trials). A resume logs where each finished sub-path's
+learned path comes from and refuses, before anything moves, one whose best_path.yaml is missing
+(harness.HarnessDir.learned_sources). Then the final run: from the start state,
 each cable's two learned sub-paths joined (path.concatenate) as one ExecutePath goal, cable
 after cable; after each cable the fingers let go, the arm goes to the picture pose and the top
 camera checks every clip of every routed cable; each cable's forces and checks are a line of
@@ -70,7 +72,8 @@ SIM_NODE = "/sim_node"
 BACK_HEIGHT = 0.1  # [m] above the clip the fingers let go, on the way back from the picture
 MAX_GRIP_SHIFT = 0.01  # [m] farthest from a task's start the fingers may take a moved bundle
 MIN_CARRY = 0.001  # [m] a bundle lying nearer its start than this is grasped where it lies
-# (a move shorter than this has no duration: the server would time out waiting for a sample)
+# (a shorter carry is pointless; the server refuses one that moves the joints less than
+# execution.MIN_JOINT_MOTION, about 0.25 mm, and used to fail it: no wrench sample while moving)
 PATHS_TOPIC = "/harness/harness_paths"
 REMIND_EVERY = 60.0  # [s] wall: the operator's instructions are logged again while waiting
 
@@ -106,7 +109,11 @@ class HarnessSupervisor:
     def __init__(self, config: str, root: str, base: SupervisorParams, resume: bool) -> None:
         self.plan = harness.load_plan(config)  # refused before anything moves
         self.dir = harness.HarnessDir(root, self.plan)
-        self.state = self.dir.begin(resume)
+        self.state = self.dir.begin(resume)  # a finished sub-path's missing best path: refused
+        if resume:
+            for name, source in self.dir.learned_sources(self.state).items():
+                rospy.loginfo("harness: resumed: %s finished (%s trials), its learned path: %s",
+                              name, self.state.finished[name].get("trials", "?"), source)
         self.base = base
         self.built: set[str] = set()
         # What this process knows of the board (robot): a new harness starts from the harness
@@ -155,7 +162,9 @@ class HarnessSupervisor:
     def _restore(self, state: str) -> None:
         rospy.set_param(f"{SIM_NODE}/reset_state", "" if state == "<start>" else state)
         self._call(self._reset, f"reset to {state}")
-        rospy.sleep(self.base.restore_settle)
+        # No wait: sim_node holds the world still after a reset until a trajectory, grasp or
+        # release moves it, and the learning server (ExecutePath, MoveTo) plans only from a
+        # joint state stamped after the goal came (execution.fresh_start_state).
 
     def _save_as(self, state: str) -> None:
         rospy.set_param(f"{SIM_NODE}/save_state_name", state)

@@ -33,8 +33,7 @@ class SupervisorParams:
     restore path and grasp_service);
     lift [m]: rise above the end before the picture move; move_speed [m/s] of the picture and
     restore moves; action_timeout [s] (ROS time) of one ExecutePath; connect_timeout [s] for
-    the servers; restore_settle [s] (ROS time) of waiting after a simulation reset;
-    mask_attempts: GetMask calls before giving up (a slow camera or simulation);
+    the servers; mask_attempts: GetMask calls before giving up (a slow camera or simulation);
     retry_on: ExecutePath failure messages that are no fault of the path (sensor, joint-state
     streams), after which the same path is run again, at most max_retries times;
     heartbeat_timeout [s]: the action server is lost when its status topic loses its publisher
@@ -74,7 +73,6 @@ class SupervisorParams:
     move_speed: float = 0.2
     action_timeout: float = 300.0
     connect_timeout: float = 60.0
-    restore_settle: float = 0.2
     mask_attempts: int = 3
     max_retries: int = 2
     retry_on: tuple[str, ...] = ("sensor timeout", "joint states stale", "no /joint_states")
@@ -114,7 +112,6 @@ class SupervisorParams:
                                 ("move_speed", 1e-3, 0.25),
                                 ("action_timeout", 1.0, 3600.0),
                                 ("connect_timeout", 1.0, 3600.0),
-                                ("restore_settle", 0.0, 10.0),
                                 ("heartbeat_timeout", 0.5, 600.0),
                                 ("server_wait", 0.0, 3600.0),
                                 ("warm_start_factor", 1e-3, 1e3)):
