@@ -12,6 +12,7 @@ from server_test_support import DOWN, PATH_A, PATH_B, ServerHarness, goal
 
 from harness_learning import core
 from harness_learning.ros import convert
+from harness_learning.rotations import matrix_to_quaternion
 
 
 class LearningServerGoals(unittest.TestCase):
@@ -89,7 +90,17 @@ class LearningServerGoals(unittest.TestCase):
     def test_bad_goals_are_rejected_with_a_specific_message_and_nothing_is_commanded(self):
         h = self.h
         a, b = PATH_A[0], PATH_A[1]
+        q = h.current_joints()  # the arm rests: the ideal robot's joint states are exact
+        here = h.tcp_position(q)
+        at_rest = matrix_to_quaternion(h.kinematics.forward(q)[:3, :3])  # no turn either
         cases = [
+            # Paths that would not move the arm (they used to end after the "motion" with no
+            # wrench sample while moving): refused before anything is commanded.
+            ("at the start", goal([here, here], speed=0.01, orientation=at_rest),
+             "path.waypoints lie within 0.000 mm of the start (the TCP at "),
+            ("0.1 mm there and back", goal([here, here + np.array([0.0, 1e-4, 0.0]), here],
+                                           speed=0.01, orientation=at_rest),
+             "path.waypoints lie within 0.100 mm of the start"),
             ("empty", goal(np.zeros((0, 3))), "path.waypoints has 0 point(s)"),
             ("one point", goal([a]), "path.waypoints has 1 point(s)"),
             ("NaN", goal([a, [b[0], np.nan, b[2]]]), "path.waypoints[1].position.y is nan"),
@@ -120,6 +131,8 @@ class LearningServerGoals(unittest.TestCase):
                 self.assertFalse(result.success)
                 self.assertEqual(list(result.forces), [])
                 self.assertIn(message, result.message)
+                if name in ("at the start", "0.1 mm there and back"):
+                    self.assertIn("nothing to execute", result.message)
         rospy.sleep(0.2)
         self.assertEqual(h.commands_since(t0), [], "a rejected goal published a command")
         state, result, _, _ = h.run(goal(PATH_A))
