@@ -39,11 +39,17 @@ class ServerLostError(RuntimeError):
 
 
 class ActionLink:
-    """A SimpleActionClient whose server's heartbeat is watched."""
+    """An action client whose server's heartbeat is watched.
+
+    Built on actionlib's ActionClient, not its SimpleActionClient: the simple client drops (and
+    logs as an error, "Got a transition callback on a goal handle that we're not tracking") a
+    transition that comes before its send_goal has returned; one from a server that answers at
+    once (a rejected goal, on a loaded machine) could be the goal's last, and the goal would wait
+    for its timeout. Here a goal's end is read from its own handle."""
 
     def __init__(self, action: str, action_type: Any, heartbeat_timeout: float) -> None:
         self.action = action
-        self.client = actionlib.SimpleActionClient(action, action_type)
+        self.client = actionlib.ActionClient(action, action_type)
         self.heartbeat_timeout = heartbeat_timeout
         self.node = "unknown"  # the server's node name, from its status messages
         self._beat_wall = self._beat_ros = None
@@ -80,20 +86,22 @@ class ActionLink:
         why = self.lost()
         if why is not None:
             raise ServerLostError(self.action, self.node, why)
-        done = threading.Event()
-        self.client.send_goal(goal, done_cb=lambda *_: done.set())
+        changed = threading.Event()
+        handle = self.client.send_goal(goal, transition_cb=lambda _handle: changed.set())
         sent = rospy.get_time()
-        while not done.wait(POLL):
+        # Dropping the handle at the return stops tracking the goal.
+        while handle.get_comm_state() != actionlib.CommState.DONE:
+            changed.wait(POLL)
+            changed.clear()
             why = self.lost()
             if why is not None:
                 # A hung server gets the cancel when it wakes up; a dead one never will.
-                self.client.cancel_goal()
-                self.client.stop_tracking_goal()
+                handle.cancel()
                 raise ServerLostError(self.action, self.node, why)
             if rospy.is_shutdown() or rospy.get_time() - sent > timeout:
-                self.client.cancel_goal()
+                handle.cancel()
                 return None
-        return self.client.get_result()
+        return handle.get_result()
 
     def wait_for_return(self, timeout: float) -> bool:
         """Wait up to `timeout` [s] of wall time for the server to be back (a status message
