@@ -1,6 +1,8 @@
 """A motion is planned only from a joint state measured after its goal came
 (execution.fresh_start_state: the rule the learning server's ArmChannel.start_joints and
-alignment_node wait on).
+alignment_node wait on), and, in the simulation, only once the server's clock runs: a goal that
+came before its first /clock counts from the clock's first reading (arm_state.goal_since, the
+start-up race at the end).
 
 The race it closes (alignment_calibrate_sim on a loaded machine, reproduced with the rostest's
 own numbers below): test 1's view move stopped at t = 5.320 s (sim time); test 2's ~reset put
@@ -16,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from harness_learning.arm_state import goal_since
 from harness_learning.execution import GoalError, fresh_start_state
 
 TIMEOUT = 0.2  # [s] robot.yaml server.joint_state_timeout
@@ -70,3 +73,35 @@ def test_the_alignment_race_replayed_plans_from_the_state_after_the_reset() -> N
             planned = (now, stamp, q7)
             break
     assert planned == (pytest.approx(5.336), 5.336, start)
+
+
+# The start-up race (rviz_screenshot.test in a fresh-clone suite at load 3-8; its logs, server
+# clock [s]): sim_node spun up at world time 4.792 (its start state is built by simulating
+# first); the supervisor's reset, release and MoveTo to the picture pose followed; the learning
+# server got the goal before its first /clock, planned at t = 0.000 and stamped the transit 0,
+# which sim_node started at its own time; at the server's first /clock, 5.572, the monitor
+# found 5.572 s elapsed > 3.51 s + settle_time 2.0 s: "timeout" with the arm mid-transit, and
+# its hold, at the server's latest (lagging) state, was 0.0655 rad behind the moving arm:
+# refused by sim_node (> max_start_distance 0.05), the arm went on, the supervisor exited.
+FIRST_CLOCK = 5.572  # [s] the server's first /clock reading in that run
+TRANSIT, SETTLE = 3.51, 2.0  # [s] the transit's duration, robot.yaml server.settle_time
+
+
+def test_a_goal_before_the_first_clock_waits_for_the_clock() -> None:
+    assert goal_since(0.0, 0.0) is None  # the clock reads 0: no instant yet, wait
+    # Without the wait, every state counts as measured after the goal and the trajectory is
+    # timed from 0: over before it started.
+    assert fresh_start_state(0.004, 0.0, 0.0, TIMEOUT)
+    assert FIRST_CLOCK - 0.0 > TRANSIT + SETTLE
+
+
+def test_a_goal_before_the_first_clock_counts_from_the_clocks_first_reading() -> None:
+    since = goal_since(0.0, FIRST_CLOCK)
+    assert since == FIRST_CLOCK
+    assert not fresh_start_state(5.568, since, FIRST_CLOCK, TIMEOUT)  # measured before it
+    assert fresh_start_state(5.576, since, 5.576, TIMEOUT)
+
+
+def test_a_goal_while_the_clock_runs_keeps_its_own_instant() -> None:
+    assert goal_since(5.332, 5.340) == 5.332
+    assert goal_since(5.332, 0.0) == 5.332  # only a goal that came at 0 has none

@@ -7,6 +7,15 @@ after the goal came), the tare, sending a trajectory, the hold and the execution
 (cancel, force limit, non-finite samples, stream gaps, settle timeout). One motion at a time:
 a second one is refused while one is executing.
 
+Under use_sim_time rospy reads 0 until the node's first /clock message: a goal is planned and
+sent only once the clock runs (waited for, up to CLOCK_START_TIMEOUT wall seconds), never
+stamped or timed from 0 (harness_learning.arm_state.goal_since).
+
+Every stop holds the arm at a joint state measured at or after the stop (its header stamp),
+the first that comes, waited for up to arm_state.HOLD_STATE_WAIT; else at
+arm_state.hold_estimate. A state measured before the stop lies behind a moving arm, and a
+controller refuses a hold farther than its max_start_distance (the arm then goes on).
+
 A non-finite joint state or wrench (any component) is a fault of its stream, handled in the
 subscriber callback: hold at the last finite joint state, abort naming topic and component.
 Holds use only finite in-limit joints. Commands are serialised before publishing, so none can
@@ -19,6 +28,7 @@ from __future__ import annotations
 
 import io
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -30,6 +40,12 @@ from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from harness_learning.arm_state import (
+    HOLD_STATE_WAIT,
+    goal_since,
+    hold_estimate,
+    hold_from_latest,
+)
 from harness_learning.execution import (
     WRENCH_COMPONENTS,
     ForceRecorder,
@@ -39,7 +55,6 @@ from harness_learning.execution import (
     check_plan,
     check_start,
     fresh_start_state,
-    interpolate_joints,
     joint_error,
     nonfinite_component,
     quote,
@@ -51,6 +66,8 @@ from harness_learning.ros import convert
 
 JOINT_TOPIC = "/joint_states"
 WRENCH_TOPIC = "/ft_sensor/wrench"
+CLOCK_START_TIMEOUT = 10.0  # [s] wall: longest wait for a goal's first /clock (use_sim_time)
+HOLD_WALL_WAIT = 2.0 * HOLD_STATE_WAIT  # [s] wall bound of that wait (a clock standing still)
 
 
 @dataclass
@@ -66,6 +83,7 @@ class Execution:
     commanded: bool = False  # the trajectory went out
     recording: bool = False  # wrench and joint samples are being collected
     held: bool = False  # a hold command went out
+    hold_after: float | None = None  # [s] the stop: the hold waits for a state measured since
     preempted: bool = False
     stop_message: str | None = None  # set by a callback: force limit, non-finite sample
     hold_times: list[float] = field(default_factory=list)  # [s] when holds went out
@@ -124,15 +142,19 @@ class ArmChannel:
             execution = self._execution
             if bad is not None:
                 self._joint_fault = f"non-finite joint state on {JOINT_TOPIC}: {bad}"
-                if execution is not None:
-                    self._fault_locked(execution, self._joint_fault, now)
+                if execution is not None:  # no finite state follows: the last one at once
+                    self._fault_locked(execution, self._joint_fault, now, stop=-np.inf)
                 return
             self._joint_fault = None
             self._q, self._q_time, self._q_stamp = q, now, stamp
             self._joint_arrived.notify_all()
-            if execution is not None and execution.recording:
+            if execution is None:
+                return
+            if execution.recording:
                 execution.joint_times.append(stamp)
                 execution.joint_samples.append(q)
+            if execution.hold_after is not None and not execution.held:
+                self._try_hold_locked(execution, now)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         """Records the sample; stops the arm at once on the force limit or a bad sample."""
@@ -147,25 +169,29 @@ class ArmChannel:
                 return
             execution.last_wrench = now
             bad = nonfinite_component(wrench, WRENCH_COMPONENTS)
-            if bad is not None:
-                self._fault_locked(execution, f"non-finite wrench on {WRENCH_TOPIC}: {bad}", now)
-                return
             stamp = msg.header.stamp.to_sec() if not msg.header.stamp.is_zero() else now
+            if bad is not None:
+                self._fault_locked(execution, f"non-finite wrench on {WRENCH_TOPIC}: {bad}", now,
+                                   stop=stamp)
+                return
             execution.last_wrench_stamp = stamp
             failure = execution.recorder.add(wrench, stamp)
-            if failure is not None:
-                self._fault_locked(execution, failure, now)
+            if failure is not None:  # the stop is the instant that wrench was measured
+                self._fault_locked(execution, failure, now, stop=stamp)
 
-    def _fault_locked(self, execution: Execution, message: str, now: float) -> None:
-        """Stops a commanded motion for message (the first one counts); caller holds the lock."""
+    def _fault_locked(self, execution: Execution, message: str, now: float,
+                      stop: float | None = None) -> None:
+        """Stops a commanded motion for message (the first one counts) at stop [s] (None:
+        now; -inf: hold at once, no newer finite state will come); caller holds the lock."""
         if not execution.commanded or execution.stop_message is not None:
             return
         execution.recording = False
         execution.stop_message = message
-        self._hold_locked(execution, now)
+        self._request_hold_locked(execution, now if stop is None else stop, now)
 
     def preempt(self, owner: object) -> None:
-        """Holds the arm at once when the running motion belongs to owner (its cancel)."""
+        """Holds the arm when the running motion belongs to owner (its cancel): at once at the
+        first joint state measured since (the monitor's stop bounds the wait)."""
         now = rospy.get_rostime().to_sec()
         with self._lock:
             execution = self._execution
@@ -173,24 +199,49 @@ class ArmChannel:
                 execution.preempted = True
                 execution.recording = False
                 if execution.commanded:
-                    self._hold_locked(execution, now)
+                    self._request_hold_locked(execution, now, now)
 
     # -- hold and publish --------------------------------------------------------------------
 
-    def _hold_locked(self, execution: Execution, now: float) -> None:
-        """Commands a single point where the arm is (caller holds the lock).
+    def _request_hold_locked(self, execution: Execution, stop: float, now: float) -> None:
+        """Asks for the hold after a stop at stop [s]: at once when the latest joint state was
+        measured at or after it, else at the first one that is (_on_joint_state) or, once
+        HOLD_STATE_WAIT has passed, at the estimate (the monitor's stop); caller holds the
+        lock. The first request counts."""
+        if execution.held or execution.hold_after is not None:
+            return
+        execution.hold_after = stop
+        self._try_hold_locked(execution, now)
 
-        The latest joint state when it is fresh, else the planned position at this time, else
-        the last finite joint state; only finite joints within the limits are used.
-        """
+    def _try_hold_locked(self, execution: Execution, now: float, force: bool = False) -> None:
+        """Sends the requested hold when its joint state is there (arm_state.hold_from_latest);
+        force: now in any case (the estimate when none measured since the stop came)."""
+        if execution.held or execution.hold_after is None:
+            return
+        stamp = None if self._q is None else self._q_stamp
+        decision = hold_from_latest(stamp, execution.hold_after, now)
+        if decision and usable_joints(self._q, self._lower, self._upper):
+            self._hold_at_locked(execution, self._q, now)
+        elif decision is not None or force:
+            self._hold_locked(execution, now)
+
+    def _hold_locked(self, execution: Execution, now: float) -> None:
+        """Commands a single point at arm_state.hold_estimate (caller holds the lock): the
+        latest joint state when it was measured within joint_state_timeout, else the planned
+        position at this time, else the last finite joint state; only finite joints within
+        the limits are used."""
         if execution.held:
             return
-        fresh = self._q is not None and now - self._q_time <= self.config.joint_state_timeout
-        candidates = [self._q if fresh else None,
-                      interpolate_joints(execution.plan.times, execution.plan.joints,
-                                         now - execution.start),
-                      self._q]
-        q = next((c for c in candidates if usable_joints(c, self._lower, self._upper)), None)
+        q = hold_estimate(self._q, None if self._q is None else self._q_stamp, now,
+                          self.config.joint_state_timeout, execution.plan.times,
+                          execution.plan.joints, now - execution.start, self._lower,
+                          self._upper)
+        self._hold_at_locked(execution, q, now)
+
+    def _hold_at_locked(self, execution: Execution, q: np.ndarray | None, now: float) -> None:
+        """Commands a single point at q (7,) [rad] (None: nothing usable, logged); once."""
+        if execution.held:
+            return
         execution.held = True
         if q is None:
             rospy.logerr("learning_server: no finite joints within the limits to hold at")
@@ -235,21 +286,42 @@ class ArmChannel:
             raise LookupError(quote(error)) from error
         return convert.transform_to_matrix(transform)
 
+    def clock_time(self) -> float:
+        """[s] rospy time now, once the clock runs: under use_sim_time rospy reads 0 until the
+        node's first /clock message; waited for up to CLOCK_START_TIMEOUT wall seconds.
+        GoalError when it does not come (or on shutdown)."""
+        deadline = time.monotonic() + CLOCK_START_TIMEOUT
+        while True:
+            now = rospy.get_rostime().to_sec()
+            if now > 0.0:
+                return now
+            if rospy.is_shutdown():
+                raise GoalError("shut down while waiting for /clock")
+            if time.monotonic() > deadline:
+                raise GoalError(f"no /clock within {CLOCK_START_TIMEOUT:g} s (wall): the ROS "
+                                "clock reads 0 (use_sim_time); cannot plan or time a motion")
+            time.sleep(0.005)
+
     def start_joints(self, since: float | None = None) -> np.ndarray:
         """(7,) [rad] the joints to plan from: the first joint state stamped after since [s]
-        (rospy time; None: now, i.e. when the goal came), waited for up to joint_state_timeout
+        (rospy time the goal came; None: now), waited for up to joint_state_timeout
         (execution.fresh_start_state). A state stamped earlier may show the world before what
         the goal's sender did just before (a reset, a gripper opening), even when it arrived
-        just now. GoalError when none comes, or the latest is not finite.
+        just now. A goal that came while the clock read 0 (use_sim_time, no /clock yet) counts
+        from the clock's first reading (arm_state.goal_since; clock_time waits for it).
+        GoalError when none comes, or the latest is not finite.
         """
         timeout = self.config.joint_state_timeout
-        since = rospy.get_rostime().to_sec() if since is None else float(since)
+        came = rospy.get_rostime().to_sec() if since is None else float(since)
+        start = goal_since(came, self.clock_time())
+        if start is None:  # not reached: clock_time returns only a reading > 0
+            raise GoalError("the ROS clock reads 0 (use_sim_time, no /clock yet)")
         with self._joint_arrived:
             while True:
                 if self._joint_fault is not None:
                     raise GoalError(self._joint_fault)
                 stamp = None if self._q is None else self._q_stamp
-                if fresh_start_state(stamp, since, rospy.get_rostime().to_sec(), timeout,
+                if fresh_start_state(stamp, start, rospy.get_rostime().to_sec(), timeout,
                                      JOINT_TOPIC):
                     return self._q.copy()
                 if rospy.is_shutdown():
@@ -319,6 +391,9 @@ class ArmChannel:
             check_start(execution.plan.joints[0], self._q, cfg.joint_names,
                         cfg.max_start_distance)
             stamp = rospy.get_rostime()
+            if stamp.is_zero():  # timed from 0, the monitor would end it at the first /clock
+                raise GoalError("the ROS clock reads 0 (use_sim_time, no /clock yet): the "
+                                "trajectory cannot be stamped")
             trajectory.header.stamp = stamp
             error = self._publish(trajectory)
             if error is not None:
@@ -334,10 +409,21 @@ class ArmChannel:
                 self._execution = None
 
     def stop(self, execution: Execution) -> None:
-        """Stops recording and holds the arm."""
-        with self._lock:
+        """Stops recording and holds the arm: at the first joint state measured at or after
+        the stop (this call's, unless a callback's came first), waited for up to
+        HOLD_STATE_WAIT (rospy) and HOLD_WALL_WAIT (wall), else at the estimate."""
+        wall_end = time.monotonic() + HOLD_WALL_WAIT
+        with self._joint_arrived:
             execution.recording = False
-            self._hold_locked(execution, rospy.get_rostime().to_sec())
+            now = rospy.get_rostime().to_sec()
+            self._request_hold_locked(execution, now, now)
+            while not execution.held:
+                if time.monotonic() >= wall_end or rospy.is_shutdown():
+                    self._try_hold_locked(execution, now, force=True)
+                    break
+                self._joint_arrived.wait(0.002)
+                now = rospy.get_rostime().to_sec()
+                self._try_hold_locked(execution, now)
 
     def monitor(self, execution: Execution, preempt_requested: Callable[[], bool],
                 feedback: Callable[[float, float], None]) -> Outcome:

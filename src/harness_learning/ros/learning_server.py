@@ -3,7 +3,8 @@
 Action ~execute_path (harness_learning/ExecutePath, thesis Algorithm 2). Validates the goal,
 plans with core.PandaKinematics from the first /joint_states stamped after the goal came
 (waited for up to joint_state_timeout: an older one may show the world before what the
-client did just before sending the goal, e.g. a simulation reset), tares the F/T sensor (mean
+client did just before sending the goal, e.g. a simulation reset; a goal that comes before the
+node's first /clock under use_sim_time waits for the clock), tares the F/T sensor (mean
 wrench over server.tare.window with the arm at rest at the start), publishes one
 trajectory_msgs/JointTrajectory on server.command_topic and follows it through the node's
 ArmChannel (ros/arm_channel.py), then answers with the resampled contact force of the tared
@@ -80,8 +81,10 @@ class LearningServer:
 
     def _execute(self, goal: ExecutePathGoal) -> None:
         result = ExecutePathResult()
-        came = rospy.get_rostime().to_sec()  # [s] no joint state measured earlier is planned from
         try:
+            # [s] no joint state measured earlier is planned from; under use_sim_time the
+            # clock's first reading when the goal came before the node's first /clock.
+            came = self._channel.clock_time()
             execution = self._start(goal, came)
         except GoalError as error:
             result.message = str(error)
