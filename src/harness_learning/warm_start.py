@@ -160,11 +160,16 @@ def _no_checkpoint(source_dir: str | FsPath) -> Learner:
 def start_warm_learner(memory: RunMemory, task: Task, config: LearnerConfig,
                        warm: WarmStart, budget: int = 0) -> Learner:
     """A new run in `memory` (which must hold no progress) whose learner starts from `warm`:
-    its initial path and step, for the GA also its first generation from ``warm.paths``;
+    its initial path and step, for the GA also its first generation from ``warm.paths``, for
+    CMA-ES the warm path as its first candidate;
     `budget` > 0 replaces the config's."""
     memory.start(task)
     config = warm.config(config)
     config = replace(config, budget=budget) if budget else config
     if config.kind == GeneticLearner.kind:
         return GeneticLearner(warm.path, config, start_paths=warm.paths or (warm.path,))
+    if config.kind == "cmaes":
+        from harness_learning.learners.cmaes import CmaesLearner  # pycma: only when asked for
+
+        return CmaesLearner(warm.path, config, run_initial_first=True)
     return make_learner(warm.path, config)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from harness_learning.learners import LearnerConfig
+from harness_learning.learners import LearnerConfig, from_state
 from harness_learning.learners.box import BoxSpace
 from harness_learning.learning_loop import LearningLoop, TrialOutcome, start_learner
 from harness_learning.memory import RunMemory
@@ -77,6 +77,11 @@ def test_warm_start_takes_the_best_path_and_the_scaled_step(tmp_path: FsPath, ki
                             replace(config, kind="bo"), warm)
     assert bo.config.trust_region == pytest.approx(
         min(1.0, warm.step / mean_bound) if warm.step else 1.0)
+    if kind == "cmaes":  # its first candidate is the warm path itself, run on the new board
+        first = learner.ask()[0]
+        np.testing.assert_allclose(first.positions, warm.path.positions, atol=1e-12)
+        restored = from_state(learner.state())
+        assert [p.to_dict() for p in restored.ask()] == [p.to_dict() for p in learner.ask()]
     if kind != "ga":  # the first candidates lie around the best path, not the task's own
         z_best = BoxSpace(TASK.initial_path).z(warm.path)
         z_first = np.mean([BoxSpace(TASK.initial_path).z(p) for p in learner.ask()], axis=0)

@@ -47,7 +47,11 @@ class CmaesLearner(GenerationalLearner):
     kind = "cmaes"
 
     def __init__(self, initial_path: Path, config: LearnerConfig | None = None,
-                 *, _restore: Mapping[str, Any] | None = None) -> None:
+                 *, run_initial_first: bool = False,
+                 _restore: Mapping[str, Any] | None = None) -> None:
+        """run_initial_first: the first generation's first candidate is the initial path itself
+        (pycma's inject), the rest drawn around it (a warm start: the source run's best path is
+        run again on the new board, as the GA's warm first generation does)."""
         self.config = config or LearnerConfig(kind="cmaes")
         self.initial_path = initial_path
         self.space = BoxSpace(initial_path)
@@ -68,6 +72,8 @@ class CmaesLearner(GenerationalLearner):
         finally:
             np.random.set_state(np_state)
         self._es = self._strategy(self.space.z(initial_path), self._sigma)
+        if run_initial_first:
+            self._es.inject([self.space.z(initial_path)], force=True)
         self._new_generation()
 
     def _strategy(self, x0: np.ndarray, sigma: float) -> cma.CMAEvolutionStrategy:
