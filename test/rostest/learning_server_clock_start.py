@@ -82,7 +82,7 @@ class Robot:
                 self._joint_pub.publish(joints)
                 if self.clock_on:
                     if self.first_clock is None:
-                        self.first_clock = now
+                        self.first_clock = stamp.to_sec()  # as the server reads it [ns]
                     self._clock_pub.publish(Clock(clock=stamp))
             except rospy.ROSException:  # the node is shutting down
                 return
@@ -117,8 +117,10 @@ class LearningServerClockStart(unittest.TestCase):
             raise RuntimeError("the server did not subscribe /joint_states and /clock")
 
     def result(self, timeout: float):
+        # The status and the result travel apart: wait for both.
         done = wait_until(lambda: self.client.get_state() not in (GoalStatus.PENDING,
-                                                                  GoalStatus.ACTIVE), timeout)
+                                                                  GoalStatus.ACTIVE)
+                          and self.client.get_result() is not None, timeout)
         self.assertTrue(done, f"no result within {timeout} s (wall)")
         return self.client.get_state(), self.client.get_result()
 

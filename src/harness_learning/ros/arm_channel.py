@@ -290,11 +290,18 @@ class ArmChannel:
         """[s] rospy time now, once the clock runs: under use_sim_time rospy reads 0 until the
         node's first /clock message; waited for up to CLOCK_START_TIMEOUT wall seconds.
         GoalError when it does not come (or on shutdown)."""
-        deadline = time.monotonic() + CLOCK_START_TIMEOUT
+        begin = time.monotonic()
+        deadline = begin + CLOCK_START_TIMEOUT
+        waited = False
         while True:
             now = rospy.get_rostime().to_sec()
             if now > 0.0:
+                if waited:
+                    rospy.loginfo(f"learning_server: a goal came before the first /clock; "
+                                  f"waited {time.monotonic() - begin:.3f} s (wall) for it, "
+                                  f"t = {now:.3f} s")
                 return now
+            waited = True
             if rospy.is_shutdown():
                 raise GoalError("shut down while waiting for /clock")
             if time.monotonic() > deadline:
