@@ -313,7 +313,7 @@ class RosCell(ABC):
         if not ok:
             raise RuntimeError(f"release for the static frame failed: {message}")
         self.released_at = start
-        ok, message = self.transit.to_picture(start, "static_picture")
+        ok, message = self._static_picture_move(start)
         if not ok:
             raise RuntimeError(f"could not reach the picture pose for the static frame: "
                                f"{message}")
@@ -322,6 +322,23 @@ class RosCell(ABC):
             raise RuntimeError(f"static frame failed: {message}")
         self.restore(start)
         self.released_at = None
+
+    def _static_picture_move(self, start: np.ndarray) -> tuple[bool, str]:
+        """take_static's picture move (the bundle released at `start` [m]), made again after
+        a stream fault that is no fault of the move (retry_on, as a trial's ExecutePath), at
+        most max_retries times: back to the start, grasp, release, move."""
+        for attempt in range(self.params.max_retries + 1):
+            ok, message = self.transit.to_picture(start, "static_picture")
+            fault = None if ok else next((f for f in self.params.retry_on if f in message), None)
+            if fault is None or attempt == self.params.max_retries:
+                return ok, message
+            rospy.logwarn("static frame: %r, not the move's fault: restore and move again "
+                          "(retry %d of %d)", message, attempt + 1, self.params.max_retries)
+            self.restore(start)
+            released, release_message = self._trigger(self._release)
+            if not released:
+                return False, f"release for the static frame failed: {release_message}"
+        return ok, message
 
 
 class SimCell(RosCell):
