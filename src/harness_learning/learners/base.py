@@ -212,6 +212,45 @@ class GenerationalLearner(Learner):
     def trials(self) -> int:
         return self._trials
 
+    @classmethod
+    def from_state(cls, state: Mapping[str, Any]) -> Learner:
+        """The learner of ``state()``: its kind checked (ValueError naming both), built from
+        its initial path and config, the rest restored by the subclass's ``_restore``."""
+        if state.get("kind") != cls.kind:
+            raise ValueError(f"learner state of kind {state.get('kind')!r}, expected {cls.kind!r}")
+        return cls(Path.from_dict(state["initial_path"]),  # type: ignore[call-arg]
+                   LearnerConfig.from_dict(state["config"]), _restore=state)
+
+
+class BestRunLearner(GenerationalLearner):
+    """A generational learner whose best is its best successful single run (`_best`: path,
+    score, generation; CMA-ES and random search, whose candidates are all new paths): kept by
+    ``_note_best``, reported by ``result`` with runs = 1, saved by ``_best_state``."""
+
+    _best: tuple[Path, float, int] | None
+
+    def _note_best(self, result: TrialResult, score: float) -> None:
+        """Keep `result` as the best when it succeeded with a higher score than the best."""
+        if result.ok and (self._best is None or score > self._best[1]):
+            self._best = (result.path, float(score), self._generation)
+
+    @property
+    def result(self) -> LearnerResult | None:
+        if self._best is None:
+            return None
+        return LearnerResult(self._best[0], self._best[1], 1, self._best[2], self._trials)
+
+    def _best_state(self) -> dict[str, Any] | None:
+        if self._best is None:
+            return None
+        return {"path": self._best[0].to_dict(), "score": self._best[1],
+                "generation": self._best[2]}
+
+    @staticmethod
+    def _best_from_state(b: Mapping[str, Any] | None) -> tuple[Path, float, int] | None:
+        return None if b is None else (Path.from_dict(b["path"]), float(b["score"]),
+                                       int(b["generation"]))
+
 
 def rng_state(rng: np.random.Generator) -> dict[str, Any]:
     """JSON-serialisable state of a numpy Generator (its bit generator's state)."""

@@ -362,13 +362,6 @@ class TrustRegionLearner(GenerationalLearner):
             "told": list(self._told),
         }
 
-    @classmethod
-    def from_state(cls, state: Mapping[str, Any]) -> TrustRegionLearner:
-        if state.get("kind") != cls.kind:
-            raise ValueError(f"learner state of kind {state.get('kind')!r}, expected {cls.kind!r}")
-        return cls(Path.from_dict(state["initial_path"]),
-                   LearnerConfig.from_dict(state["config"]), _restore=state)
-
     def _load(self, s: Mapping[str, Any]) -> None:
         self.rng = rng_from_state(s["rng"])
         self._generation = int(s["generation"])

@@ -30,7 +30,7 @@ import cma
 import numpy as np
 
 from harness_learning import scoring
-from harness_learning.learners.base import GenerationalLearner, LearnerResult, TrialResult
+from harness_learning.learners.base import BestRunLearner, TrialResult
 from harness_learning.learners.box import BoxSpace
 from harness_learning.learners.config import LearnerConfig
 from harness_learning.path import Path
@@ -41,7 +41,7 @@ RESTART_SIGMA_FACTOR = 0.5
 MIN_SIGMA_FRACTION = 1.0 / 16.0
 
 
-class CmaesLearner(GenerationalLearner):
+class CmaesLearner(BestRunLearner):
     """``CmaesLearner(initial_path, config)``; population = config.population."""
 
     kind = "cmaes"
@@ -125,8 +125,7 @@ class CmaesLearner(GenerationalLearner):
             self._scores[j] = score
             self._messages[j] = result.message
             self._trials += 1
-            if result.ok and (self._best is None or score > self._best[1]):
-                self._best = (result.path, score, self._generation)
+            self._note_best(result, score)
             if all(s is not None for s in self._scores):
                 self._end_generation()
 
@@ -146,12 +145,6 @@ class CmaesLearner(GenerationalLearner):
         self._generation += 1
         self._new_generation()
 
-    @property
-    def result(self) -> LearnerResult | None:
-        if self._best is None:
-            return None
-        return LearnerResult(self._best[0], self._best[1], 1, self._best[2], self._trials)
-
     def state(self) -> dict[str, Any]:
         return {
             "kind": self.kind,
@@ -161,9 +154,7 @@ class CmaesLearner(GenerationalLearner):
             "random_state": self._random_state,
             "generation": self._generation,
             "trials": self._trials,
-            "best": None if self._best is None else
-            {"path": self._best[0].to_dict(), "score": self._best[1],
-             "generation": self._best[2]},
+            "best": self._best_state(),
             "best_history": list(self.best_history),
             "restarts": list(self.restarts),
             "sigma": self._sigma,
@@ -172,22 +163,13 @@ class CmaesLearner(GenerationalLearner):
             "messages": list(self._messages),
         }
 
-    @classmethod
-    def from_state(cls, state: Mapping[str, Any]) -> CmaesLearner:
-        if state.get("kind") != cls.kind:
-            raise ValueError(f"learner state of kind {state.get('kind')!r}, expected {cls.kind!r}")
-        return cls(Path.from_dict(state["initial_path"]),
-                   LearnerConfig.from_dict(state["config"]), _restore=state)
-
     def _load(self, s: Mapping[str, Any]) -> None:
         # The state is this program's own checkpoint, written by state() above.
         self._es = pickle.loads(base64.b64decode(s["es"]))
         self._random_state = s["random_state"]
         self._generation = int(s["generation"])
         self._trials = int(s["trials"])
-        b = s["best"]
-        self._best = None if b is None else (Path.from_dict(b["path"]), float(b["score"]),
-                                             int(b["generation"]))
+        self._best = self._best_from_state(s["best"])
         self.best_history = [float(v) for v in s["best_history"]]
         self.restarts = [dict(r) for r in s.get("restarts", [])]
         self._sigma = float(s.get("sigma", self._sigma0))

@@ -200,13 +200,6 @@ class GeneticLearner(GenerationalLearner):
             "results": [None if r is None else index[id(r)] for r in self._results],
         }
 
-    @classmethod
-    def from_state(cls, state: Mapping[str, Any]) -> GeneticLearner:
-        if state.get("kind") != cls.kind:
-            raise ValueError(f"learner state of kind {state.get('kind')!r}, expected {cls.kind!r}")
-        return cls(Path.from_dict(state["initial_path"]),
-                   LearnerConfig.from_dict(state["config"]), _restore=state)
-
     def _all_records(self) -> list[Record]:
         out: list[Record] = []
         for r in [*self._elites, self._best, *self._results]:

@@ -15,8 +15,7 @@ import numpy as np
 
 from harness_learning import scoring
 from harness_learning.learners.base import (
-    GenerationalLearner,
-    LearnerResult,
+    BestRunLearner,
     TrialResult,
     rng_from_state,
     rng_state,
@@ -26,7 +25,7 @@ from harness_learning.learners.config import LearnerConfig
 from harness_learning.path import Path
 
 
-class RandomSearchLearner(GenerationalLearner):
+class RandomSearchLearner(BestRunLearner):
     """``RandomSearchLearner(initial_path, config)``; population = config.population."""
 
     kind = "random"
@@ -60,45 +59,27 @@ class RandomSearchLearner(GenerationalLearner):
                                      result)
             self._told[j] = True
             self._trials += 1
-            if result.ok and (self._best is None or result.score > self._best[1]):
-                self._best = (result.path, float(result.score), self._generation)
+            self._note_best(result, float(result.score))
             if all(self._told):
                 self.best_history.append(self._best[1] if self._best else scoring.FAILURE_SCORE)
                 self._generation += 1
                 self._new_generation()
-
-    @property
-    def result(self) -> LearnerResult | None:
-        if self._best is None:
-            return None
-        return LearnerResult(self._best[0], self._best[1], 1, self._best[2], self._trials)
 
     def state(self) -> dict[str, Any]:
         return {
             "kind": self.kind, "config": self.config.to_dict(),
             "initial_path": self.initial_path.to_dict(), "rng": rng_state(self.rng),
             "generation": self._generation, "trials": self._trials,
-            "best": None if self._best is None else
-            {"path": self._best[0].to_dict(), "score": self._best[1],
-             "generation": self._best[2]},
+            "best": self._best_state(),
             "best_history": list(self.best_history),
             "candidates": [p.to_dict() for p in self._candidates], "told": list(self._told),
         }
-
-    @classmethod
-    def from_state(cls, state: Mapping[str, Any]) -> RandomSearchLearner:
-        if state.get("kind") != cls.kind:
-            raise ValueError(f"learner state of kind {state.get('kind')!r}, expected {cls.kind!r}")
-        return cls(Path.from_dict(state["initial_path"]),
-                   LearnerConfig.from_dict(state["config"]), _restore=state)
 
     def _load(self, s: Mapping[str, Any]) -> None:
         self.rng = rng_from_state(s["rng"])
         self._generation = int(s["generation"])
         self._trials = int(s["trials"])
-        b = s["best"]
-        self._best = None if b is None else (Path.from_dict(b["path"]), float(b["score"]),
-                                             int(b["generation"]))
+        self._best = self._best_from_state(s["best"])
         self.best_history = [float(v) for v in s["best_history"]]
         self._candidates = [Path.from_dict(d) for d in s["candidates"]]
         self._told = [bool(t) for t in s["told"]]
