@@ -30,9 +30,11 @@ holds a fingerprint of what a trial depends on (CODE_PATHS: the simulator, the l
 score, the path/execution code the simulator runs, the C++ core, the board, robot and task
 files; Python compared without comments and docstrings, YAML as data) and the bench's own
 protocol constants (PROTOCOL), and a difference is named file by file (each run records the
-fingerprint it ran with). ``--accept-code-change`` continues a file whose code changed outside
-the learners only after one stored initial path per task re-runs with the path and scores the
-file holds, exactly (recorded in the session's meta). Without --resume an
+fingerprint it ran with). ``--accept-code-change`` continues a file whose code changed only
+after one stored initial path per task re-runs with the path and scores the file holds, and,
+when a learner's code changed, the first LEARNER_REPLAY_TRIALS trials of one stored run per
+learner re-run with the scores it holds, exactly (recorded in the session's meta; a learner's
+change that only shows later in a run is not caught). Without --resume an
 existing --json file with runs is refused (not overwritten). Jobs run most informative first,
 so a partial run is already a comparison: all tasks, own initial paths, the first five seeds,
 ga and bo; then the perturbed initial paths; then the other learners; then further seeds.
@@ -89,6 +91,8 @@ LEARNERS: dict[str, dict[str, Any]] = {
     "bo": {"kind": "bo", "batch": 4, "reruns": 1, "trust_region": 1.0},
 }
 CHECKPOINTS = (16, 32, 64)  # [trials] at which the reported best is re-run
+#: [trials] of one stored run per learner that an accepted change of a learner's code re-runs
+LEARNER_REPLAY_TRIALS = 16
 RERUNS = 3  # runs of a best (and of the initial) path per evaluation
 SETTLE_STEPS = 300  # [world steps] after the release, before the clip is checked
 PERTURB_SHARE = 0.6  # offsets within this share of each waypoint's bound
@@ -202,13 +206,14 @@ def learn(job: dict[str, Any]) -> dict[str, Any]:
     s0 = float(np.mean(np.abs(job["initial_scores"])))
     config = LearnerConfig(**job["config"], budget=job["budget"], seed=job["seed"])
     learner = make_learner(start, config)
+    stop_after = job.get("stop_after")  # a learner replay: its first trials only, no checkpoint
     curve: list[float] = []
     told: list[list[Any]] = []  # score, ok, message of every trial
     failed, wall, own = 0, 0.0, 0.0
     checkpoints: dict[str, Any] = {}
     t = time.perf_counter()
-    while not learner.stop():
-        paths = learner.ask()
+    while not learner.stop() and (stop_after is None or learner.trials < stop_after):
+        paths = learner.ask()[: None if stop_after is None else stop_after - learner.trials]
         own += time.perf_counter() - t
         for p in paths:
             r = run_trial(job["task"], p, config.score_kind, 1000 * job["seed"] + learner.trials)
@@ -220,7 +225,7 @@ def learn(job: dict[str, Any]) -> dict[str, Any]:
             own += time.perf_counter() - t
             best = learner.result
             curve.append(abs(best.mean_score) / s0 if best else 1.0)
-            if learner.trials in CHECKPOINTS:
+            if learner.trials in CHECKPOINTS and stop_after is None:
                 checkpoints[str(learner.trials)] = _checkpoint(job, best, s0)
             t = time.perf_counter()
     return {key: job[key] for key in (*KEY_FIELDS, "config", "code")} | {
@@ -356,8 +361,9 @@ def check_resumable(old: Mapping[str, Any], code: Mapping[str, Any],
                     accept_change: bool = False) -> list[str]:
     """The files whose code differs from the meta `old` of an earlier bench file ([]: the
     same code). Raises ValueError, naming what differs, when the protocol differs or the code
-    does, unless `accept_change` and no learner's code changed (the caller then re-runs
-    initial paths to show that the trials did not change: replay_starts)."""
+    does, unless `accept_change` (the caller then re-runs initial paths to show that the
+    trials did not change, replay_jobs, and, when a learner's code changed, the first
+    LEARNER_REPLAY_TRIALS trials of one stored run per learner: learner_replay_jobs)."""
     old_code = old.get("code")
     if not isinstance(old_code, Mapping) or "hash" not in old_code:
         raise ValueError(f"--resume {filename}: the file holds no code fingerprint (made by an "
@@ -370,11 +376,11 @@ def check_resumable(old: Mapping[str, Any], code: Mapping[str, Any],
                for k in changed}
         what = (", ".join(f"{k} ({how[k]})" for k in changed[:6])
                 + (", ..." if len(changed) > 6 else ""))
-        learners = [k for k in changed if k.startswith("src/harness_learning/learners/")]
-        if not accept_change or learners:
-            hint = ("" if learners else "; if the change cannot alter a trial, "
-                    "--accept-code-change continues the file once one initial path per task "
-                    "re-runs with the scores it holds")
+        if not accept_change:
+            hint = ("; if the change cannot alter a trial, --accept-code-change continues the "
+                    "file once one initial path per task (and, for a learner's change, the "
+                    f"first {LEARNER_REPLAY_TRIALS} trials of one run per learner) re-run "
+                    "with the scores it holds")
             raise ValueError(f"--resume {filename}: made with other simulator/learner code "
                              f"(commit {str(old.get('commit', '?'))[:12]}): {len(changed)} "
                              f"file(s) differ: {what}; its runs are not comparable with this "
@@ -412,6 +418,41 @@ def replay_mismatch(stored: Sequence[Mapping[str, Any]],
             if old[field] != new[field]:
                 return (f"{new['task']} {new['initial']} seed {new['seed']}: {field} "
                         f"{str(old[field])[:120]} stored, {str(new[field])[:120]} now")
+    return ""
+
+
+def learner_changed(changed: Sequence[str]) -> bool:
+    """Whether any of the `changed` files is a learner's code."""
+    return any(k.startswith("src/harness_learning/learners/") for k in changed)
+
+
+def learner_replay_jobs(runs: Sequence[Mapping[str, Any]], starts: Sequence[Mapping[str, Any]],
+                        trials: int = LEARNER_REPLAY_TRIALS) -> list[dict[str, Any]]:
+    """For each learner kind in `runs`, its first stored run (in file order) as a learn() job
+    that stops after `trials` trials: what a learner's changed code must ask again."""
+    by_start = {start_key(s): s for s in starts}
+    chosen: dict[str, dict[str, Any]] = {}
+    for run in runs:
+        start = by_start.get(start_key(run))
+        if run["learner"] in chosen or start is None or len(run["told"]) < trials:
+            continue
+        chosen[run["learner"]] = {**{k: run[k] for k in (*KEY_FIELDS, "config")},
+                                  "code": run.get("code"), "path": start["path"],
+                                  "initial_scores": start["scores"], "stop_after": trials}
+    return list(chosen.values())
+
+
+def learner_replay_mismatch(runs: Sequence[Mapping[str, Any]],
+                            again: Sequence[Mapping[str, Any]]) -> str:
+    """"" when every replayed run told the stored runs' first trials exactly (score, success,
+    message), else the first difference."""
+    by_key = {run_key(r): r for r in runs}
+    for new in again:
+        told = by_key[run_key(new)]["told"][: len(new["told"])]
+        for k, (was, now) in enumerate(zip(told, new["told"], strict=True)):
+            if list(was) != list(now):
+                return (f"{new['task']} {new['initial']} seed {new['seed']} {new['learner']}: "
+                        f"trial {k} told {was} stored, {now} now")
     return ""
 
 
@@ -631,8 +672,19 @@ def main() -> None:
             if why:
                 raise SystemExit(f"--accept-code-change: the changed code ({', '.join(changed)}) "
                                  f"changes the trials: {why}; start a new --json file")
+            replayed = []
+            if learner_changed(changed):
+                learned = pool.map(learn, learner_replay_jobs(runs, starts))
+                why = learner_replay_mismatch(runs, learned)
+                if why:
+                    raise SystemExit(f"--accept-code-change: the changed learner code changes "
+                                     f"the runs: {why}; start a new --json file")
+                replayed = [run_key(r) for r in learned]
+                print(f"learner code change accepted: {len(learned)} learners' first "
+                      f"{LEARNER_REPLAY_TRIALS} trials re-ran as stored", flush=True)
             session["accepted_change"] = {"files": changed, "from": old["code"]["hash"],
-                                          "replayed": [start_key(s) for s in again]}
+                                          "replayed": [start_key(s) for s in again],
+                                          "learners_replayed": replayed}
             print(f"code change accepted: {', '.join(changed)}; {len(again)} initial paths "
                   f"re-ran with the stored scores", flush=True)
         for start in pool.imap_unordered(initial_path, wanted):

@@ -132,10 +132,10 @@ def test_resume_refuses_a_file_made_with_other_code_naming_the_files(tmp_path):
                        r"\(commit 0123456789ab\): 2 file\(s\) differ: config/tasks/spc2.yaml "
                        r"\(new\), src/harness_learning/learners/bo.py \(changed\)"):
         bench.check_resumable(old, bench.code_fingerprint(root), bench.PROTOCOL, "f.json")
-    # --accept-code-change: never for a learner's code
-    with pytest.raises(ValueError, match="learners/bo.py"):
-        bench.check_resumable(old, bench.code_fingerprint(root), bench.PROTOCOL, "f.json",
-                              accept_change=True)
+    # --accept-code-change: a learner's code too (the caller then replays the learners' runs)
+    changed = bench.check_resumable(old, bench.code_fingerprint(root), bench.PROTOCOL,
+                                    "f.json", accept_change=True)
+    assert bench.learner_changed(changed) and not bench.learner_changed(changed[:1])
     bo.write_text(bo.read_text().replace("\nP_SAFE = 0.7\n", ""))
     with pytest.raises(ValueError, match="--accept-code-change continues the file once"):
         bench.check_resumable(old, bench.code_fingerprint(root), bench.PROTOCOL, "f.json")
@@ -199,3 +199,28 @@ def test_an_accepted_code_change_re_runs_one_stored_initial_path_per_task():
     again[1] = {**again[1], "scores": [-101.0, -101.5, -99.5]}  # one run changed
     assert bench.replay_mismatch(starts, again) == (
         "tpc1 own seed 1: scores [-101.0, -101.0, -99.5] stored, [-101.0, -101.5, -99.5] now")
+
+
+def test_an_accepted_learner_change_re_runs_the_first_trials_of_one_run_per_learner():
+    jobs = [j for j in _jobs(seeds=(1, 0)) if j["task"] == "spc1" and j["initial"] == "own"]
+    runs = [_run_of(j) | {"told": [[-100.0 - k - j["seed"], True, ""] for k in range(64)]}
+            for j in jobs]
+    starts = [{"task": "spc1", "initial": "own", "seed": k, "score_kind": "peak_mean_variance",
+               "path": {"p": k}, "tries": 0, "scores": [-100.0, -101.0, -99.5]} for k in (0, 1)]
+    replays = bench.learner_replay_jobs(runs, starts)
+    first = {}  # learner: the seed of its first run in file order
+    for r in runs:
+        first.setdefault(r["learner"], r["seed"])
+    assert sorted(first) == sorted(LEARNERS)
+    assert [(j["learner"], j["seed"], j["stop_after"]) for j in replays] == [
+        (k, seed, bench.LEARNER_REPLAY_TRIALS) for k, seed in first.items()]
+    assert replays[0]["path"] == {"p": runs[0]["seed"]}
+    assert replays[0]["config"] == runs[0]["config"]
+    again = [{**j, "told": next(r for r in runs if bench.run_key(r) == bench.run_key(j))
+              ["told"][: j["stop_after"]]} for j in replays]
+    assert bench.learner_replay_mismatch(runs, again) == ""
+    random = next(j for j in again if j["learner"] == "random")
+    random["told"][5] = [-106.5, True, ""]  # the random search asked another path
+    assert bench.learner_replay_mismatch(runs, again) == (
+        f"spc1 own seed {first['random']} random: trial 5 told "
+        f"[{-105.0 - first['random']}, True, ''] stored, [-106.5, True, ''] now")
