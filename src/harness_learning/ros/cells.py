@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import os
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path as FsPath
 from typing import Any, TypeVar
 
@@ -44,6 +44,28 @@ T = TypeVar("T")
 
 class NodeLostError(RuntimeError):
     """A node the cell needs is gone for good."""
+
+
+def retry_fault(failure: str | None, retry_on: Sequence[str], attempt: int,
+                max_retries: int) -> str | None:
+    """The entry of retry_on to make a move (a trial's ExecutePath, take_static's picture
+    move) again for, or None: the move's outcome stands.
+
+    failure: the failure message of attempt `attempt` (0: the first move; None: it succeeded,
+    or gave no result); retry_on: the messages of stream faults that are no fault of the move
+    (sensor timeout, joint states stale, no /joint_states: SupervisorParams.retry_on), matched
+    as substrings (the server puts them inside longer messages); max_retries: the moves made
+    again at most, so attempt max_retries is the last. None for a success, for any other
+    failure (the move's own: force limit, unreachable, a planning error) and once the retries
+    are used up. ValueError naming attempt or max_retries when out of range.
+    """
+    if max_retries < 0:
+        raise ValueError(f"max_retries must be >= 0, got {max_retries!r}")
+    if not 0 <= attempt <= max_retries:
+        raise ValueError(f"attempt must be in [0, max_retries = {max_retries}], got {attempt!r}")
+    if failure is None or attempt == max_retries:
+        return None
+    return next((f for f in retry_on if f in failure), None)
 
 
 def measured_times(result: Any, n_points: int) -> np.ndarray | None:
@@ -242,9 +264,9 @@ class RosCell(ABC):
         for attempt in range(self.params.max_retries + 1):
             result = self.arm.execute_path(path)
             clock.lap("execute", own=False)
-            fault = next((f for f in self.params.retry_on
-                          if result is not None and f in result.message), None)
-            if fault is None or attempt == self.params.max_retries:
+            fault = retry_fault(None if result is None else result.message,
+                                self.params.retry_on, attempt, self.params.max_retries)
+            if fault is None:
                 return result
             rospy.logwarn("trial %d: %r, not the path's fault: restore and run it again "
                           "(retry %d of %d)", trial_index, result.message, attempt + 1,
@@ -329,8 +351,9 @@ class RosCell(ABC):
         most max_retries times: back to the start, grasp, release, move."""
         for attempt in range(self.params.max_retries + 1):
             ok, message = self.transit.to_picture(start, "static_picture")
-            fault = None if ok else next((f for f in self.params.retry_on if f in message), None)
-            if fault is None or attempt == self.params.max_retries:
+            fault = retry_fault(None if ok else message, self.params.retry_on, attempt,
+                                self.params.max_retries)
+            if fault is None:
                 return ok, message
             rospy.logwarn("static frame: %r, not the move's fault: restore and move again "
                           "(retry %d of %d)", message, attempt + 1, self.params.max_retries)
