@@ -1,6 +1,7 @@
 """Which joint state the learning server may act on, without ROS: the rules its ArmChannel
 (ros/arm_channel.py) applies to the goal's start (with execution.fresh_start_state) and to
-the hold after a stop.
+the hold after a stop, and the wait for a running clock (wait_for_clock) that it and
+alignment_node (ros/alignment_node.py) take every "since" instant from.
 
 All times are on one clock, the server's rospy time [s] (simulation time under
 use_sim_time); joint states are judged by their header stamps (when they were measured),
@@ -10,9 +11,12 @@ states late. Joints (7,) [rad].
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
+
 import numpy as np
 
-from harness_learning.execution import interpolate_joints, usable_joints
+from harness_learning.execution import GoalError, interpolate_joints, usable_joints
 
 # [s] (rospy) longest wait after a stop for a joint state measured at or after it, before the
 # hold goes out at the best estimate instead: several periods of every joint-state stream
@@ -37,6 +41,36 @@ def goal_since(came: float, now: float) -> float | None:
     if now > 0.0:
         return now
     return None
+
+
+def wait_for_clock(read: Callable[[], float], stopped: Callable[[], bool], timeout: float,
+                   poll: float = 0.005) -> tuple[float, float | None]:
+    """(now, waited): the first reading now [s] > 0 of the clock `read` (rospy time), and the
+    wall seconds waited for it (None: it ran at the first reading).
+
+    Under use_sim_time rospy reads 0 until the node's first /clock message; an instant taken
+    then (a goal's or a move's "since", a deadline) is no instant of the simulation, which
+    starts its clock at its own time (sim_node: ~4.8 s, after simulating the task's start
+    state): see goal_since. stopped: True when the node shuts down; timeout [s] (wall): the
+    longest wait; poll [s] (wall): the period of the readings. GoalError naming /clock when
+    the clock still reads 0 after timeout, or on shutdown.
+    """
+    if not timeout > 0.0:
+        raise ValueError(f"wait_for_clock: timeout must be > 0 s (wall), got {timeout!r}")
+    begin = time.monotonic()
+    deadline = begin + timeout
+    waited = False
+    while True:
+        now = float(read())
+        if now > 0.0:
+            return now, (time.monotonic() - begin if waited else None)
+        waited = True
+        if stopped():
+            raise GoalError("shut down while waiting for /clock")
+        if time.monotonic() > deadline:
+            raise GoalError(f"no /clock within {timeout:g} s (wall): the ROS clock reads 0 "
+                            "(use_sim_time); cannot plan or time a motion")
+        time.sleep(poll)
 
 
 def hold_from_latest(stamp: float | None, stop: float, now: float,

@@ -2,11 +2,14 @@
 """Calibrate in the simulation with the fingers closed on a bundle (sim_node's start state)."""
 
 import json
+import threading
+import time
 import unittest
 
 import numpy as np
 import rospy
 import rostest
+from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger, TriggerResponse
 
 from harness_learning.board import load_board
@@ -20,7 +23,8 @@ class AlignmentCalibrateSimTest(unittest.TestCase):
                                    lambda _: TriggerResponse(False, "gripper jammed"))
         cls.srv = {}
         for name in ("/sim_node/reset", "/alignment_node/calibrate",
-                     "/alignment_no_release/calibrate", "/alignment_bad_release/calibrate"):
+                     "/alignment_no_release/calibrate", "/alignment_bad_release/calibrate",
+                     "/alignment_no_clock/calibrate"):
             rospy.wait_for_service(name, 180.0)
             cls.srv[name] = rospy.ServiceProxy(name, Trigger)
 
@@ -48,6 +52,32 @@ class AlignmentCalibrateSimTest(unittest.TestCase):
         self.assertEqual(reply["error"], "could not open the fingers through "
                          "/jammed_gripper/release: gripper jammed; release the bundle before "
                          "calibrating")
+
+    def test_4_without_a_running_clock_the_cycle_is_refused_naming_clock(self) -> None:
+        """alignment_no_clock's rospy clock reads 0 (use_sim_time, no /clock): its cycle must
+        not take 0 as an instant (the old code moved the arm, counting any joint state as
+        fresh, then hung in the settle sleep): it waits 10 s (wall) for /clock, refuses, and
+        sends no move (the arm stays where it is)."""
+        before = rospy.wait_for_message("/joint_states", JointState, 10.0)
+        reply: list = []
+        begin = time.monotonic()
+        call = threading.Thread(
+            target=lambda: reply.append(self.srv["/alignment_no_clock/calibrate"]()), daemon=True)
+        call.start()
+        call.join(40.0)  # wall [s]: the old code never answered
+        wall = time.monotonic() - begin
+        self.assertTrue(reply, "alignment_no_clock did not answer within 40 s (wall)")
+        self.assertFalse(reply[0].success, reply[0].message)
+        error = json.loads(reply[0].message)["error"]
+        self.assertIn("no /clock within 10 s (wall)", error)
+        self.assertIn("alignment_node", error)
+        self.assertGreaterEqual(wall, 10.0)
+        after = rospy.wait_for_message("/joint_states", JointState, 10.0)
+        arm = [f"panda_joint{i}" for i in range(1, 8)]
+        q0, q1 = (np.array([dict(zip(m.name, m.position, strict=True))[j] for j in arm])
+                  for m in (before, after))
+        moved = float(np.max(np.abs(q1 - q0)))
+        self.assertLess(moved, 1e-3, f"the arm moved {moved:.4f} rad")
 
 
 if __name__ == "__main__":

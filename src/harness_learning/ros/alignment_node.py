@@ -22,6 +22,12 @@ Before each move to the marker view the fingers are opened through release_servi
 service exists (the simulation's fingers start closed on a bundle, which the move would drag
 up against the force limit); on the robot, where it does not, the user opens the gripper. A
 failed move says what most likely stopped it.
+
+Under use_sim_time rospy reads 0 until the node's first /clock message (sim_node's clock starts
+at ~4.8 s): a cycle starts only once the clock runs (waited for up to CLOCK_START_TIMEOUT wall
+seconds, else refused naming /clock; harness_learning.arm_state.wait_for_clock), and every
+instant it counts from (the cycle's start, the view move's fresh joint state, the capture's
+fresh images and its deadline) is a reading of the running clock, never 0.
 """
 
 from __future__ import annotations
@@ -41,6 +47,7 @@ from std_srvs.srv import Trigger, TriggerResponse
 from harness_learning import path as hl_path
 from harness_learning.alignment import MarkerNotFoundError, average_poses, detect_marker
 from harness_learning.alignment_config import AlignmentConfig, load_alignment_config
+from harness_learning.arm_state import goal_since, wait_for_clock
 from harness_learning.execution import GoalError, fresh_start_state
 from harness_learning.msg import ExecutePathAction, ExecutePathGoal
 from harness_learning.realignment import AlignmentRecord, shift_parameters
@@ -50,6 +57,7 @@ from harness_learning.ros import convert
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[3]
 JOINT_STATE_WAIT = 1.0  # [s] ROS time: longest wait for a joint state newer than the release
+CLOCK_START_TIMEOUT = 10.0  # [s] wall: longest wait for the first /clock (use_sim_time)
 
 
 class AlignmentError(RuntimeError):
@@ -128,11 +136,28 @@ class AlignmentNode:
         return q
 
     # --- the cycle ---------------------------------------------------------------------------
+    def _clock_time(self) -> float:
+        """[s] ROS time now, once the clock runs (arm_state.wait_for_clock, up to
+        CLOCK_START_TIMEOUT wall seconds): AlignmentError naming /clock when it does not."""
+        try:
+            now, waited = wait_for_clock(rospy.get_time, rospy.is_shutdown, CLOCK_START_TIMEOUT)
+        except GoalError as error:
+            raise AlignmentError(f"{error} (alignment_node)") from error
+        if waited is not None:
+            rospy.loginfo("alignment_node: a request came before the first /clock; waited "
+                          "%.3f s (wall) for it, t = %.3f s", waited, now)
+        return now
+
     def _current_joints(self, since: float) -> np.ndarray:
         """(7,) [rad] the first joint state stamped after since [s] (ROS time), waited for up
         to JOINT_STATE_WAIT: an older one may show the arm before the fingers opened or
         the simulation was reset (the rule of the learning server's start state,
-        execution.fresh_start_state)."""
+        execution.fresh_start_state). A since of 0 (taken before the first /clock) counts
+        from the clock's first reading (arm_state.goal_since)."""
+        start = goal_since(since, self._clock_time())
+        if start is None:  # not reached: _clock_time returns only a reading > 0
+            raise AlignmentError("the ROS clock reads 0 (use_sim_time, no /clock yet)")
+        since = start
         while True:
             with self._lock:
                 stamp = self._joint_stamps[-1] if self._joint_stamps else None
@@ -152,7 +177,7 @@ class AlignmentNode:
 
     def _move_to_view(self) -> None:
         view = self.config.view
-        q = self._current_joints(rospy.get_time())
+        q = self._current_joints(self._clock_time())
         tcp = np.asarray(self.kinematics.forward(q), dtype=float)[:3, 3]
         lift = tcp + np.array([0.0, 0.0, view.lift if view.lift > 0.0 else 0.01])
         waypoints = tuple(hl_path.Waypoint(tuple(float(v) for v in p))
@@ -178,7 +203,7 @@ class AlignmentNode:
         n = self.config.capture.detections
         with self._lock:
             self._images = []
-        after = rospy.get_time()
+        after = self._clock_time()
         subs = [rospy.Subscriber(self.image_topic, Image, self._on_image, queue_size=n),
                 rospy.Subscriber(self.info_topic, CameraInfo, self._on_info, queue_size=1)]
         deadline = after + self.config.capture.timeout
@@ -245,7 +270,7 @@ class AlignmentNode:
                 "~calibrate (or ~realign) again")
 
     def _cycle(self) -> tuple[np.ndarray, list[float], float]:
-        start = rospy.get_time()
+        start = self._clock_time()
         self._open_fingers()
         self._move_to_view()
         pose, errors = self._capture()

@@ -45,6 +45,7 @@ from harness_learning.arm_state import (
     goal_since,
     hold_estimate,
     hold_from_latest,
+    wait_for_clock,
 )
 from harness_learning.execution import (
     WRENCH_COMPONENTS,
@@ -288,26 +289,14 @@ class ArmChannel:
 
     def clock_time(self) -> float:
         """[s] rospy time now, once the clock runs: under use_sim_time rospy reads 0 until the
-        node's first /clock message; waited for up to CLOCK_START_TIMEOUT wall seconds.
-        GoalError when it does not come (or on shutdown)."""
-        begin = time.monotonic()
-        deadline = begin + CLOCK_START_TIMEOUT
-        waited = False
-        while True:
-            now = rospy.get_rostime().to_sec()
-            if now > 0.0:
-                if waited:
-                    rospy.loginfo(f"learning_server: a goal came before the first /clock; "
-                                  f"waited {time.monotonic() - begin:.3f} s (wall) for it, "
-                                  f"t = {now:.3f} s")
-                return now
-            waited = True
-            if rospy.is_shutdown():
-                raise GoalError("shut down while waiting for /clock")
-            if time.monotonic() > deadline:
-                raise GoalError(f"no /clock within {CLOCK_START_TIMEOUT:g} s (wall): the ROS "
-                                "clock reads 0 (use_sim_time); cannot plan or time a motion")
-            time.sleep(0.005)
+        node's first /clock message; waited for up to CLOCK_START_TIMEOUT wall seconds
+        (arm_state.wait_for_clock). GoalError when it does not come (or on shutdown)."""
+        now, waited = wait_for_clock(lambda: rospy.get_rostime().to_sec(), rospy.is_shutdown,
+                                     CLOCK_START_TIMEOUT)
+        if waited is not None:
+            rospy.loginfo(f"learning_server: a goal came before the first /clock; "
+                          f"waited {waited:.3f} s (wall) for it, t = {now:.3f} s")
+        return now
 
     def start_joints(self, since: float | None = None) -> np.ndarray:
         """(7,) [rad] the joints to plan from: the first joint state stamped after since [s]
