@@ -28,20 +28,68 @@ step lint-ruff ruff check src nodes test bench scripts
 step lint-clang-format clang-format --dry-run -Werror $cpp_files
 step lint-catkin catkin_lint -W1 --strict --ignore missing_directory "$root"
 
+# Unit tests on 2 xdist workers (the machine's 2 cores), one file per worker at a time
+# (--dist loadfile: a module's fixtures are built once); test/unit/conftest.py hands out the
+# long files first. HL_PYTEST_WORKERS=0 runs them serially in this process.
 echo "=== pytest"
-python -m pytest -q -p no:cacheprovider test/unit --junitxml="$results/pytest.xml" || status=1
+t0=$SECONDS
+python -m pytest -q -p no:cacheprovider -n "${HL_PYTEST_WORKERS:-2}" --dist loadfile test/unit \
+  --junitxml="$results/pytest.xml" || status=1
+echo "=== pytest took $((SECONDS - t0)) s"
 
 echo "=== gtest"
 "$HL_WS/devel/lib/harness_learning/test_core" --gtest_output="xml:$results/gtest.xml" \
   | tail -3 || status=1
 
+# The rostests, each on a master of its own (a free port). SOLO first, alone: their margins
+# are wall-clock ones that another test's load has broken (the tare's score change under drift
+# is 1.1-1.6 % against its 2 % limit, 2.26 % once beside the simulation lane; move_to's IK has a
+# wall-clock limit). Then two lanes at once: LIGHT, the other tests without a simulation
+# (ideal_robot_node, single nodes: ~0.7 of a core, wall-clock limits widened for a loaded
+# machine), and every remaining test (MuJoCo as fast as the CPU allows: CPU-bound, in simulated
+# time) at nice 10, so that the light lane's nodes get the CPU they ask for first.
+# HL_ROSTEST_LANES=1 runs all of them one after another.
+SOLO="learning_server_tare move_to"
+LIGHT="board_markers camera_node contact_force learning_server_cancel learning_server_faults
+  learning_server_fuzz learning_server_goals learning_server_hardening trial_bag view_robot"
+rostest_one() {  # rostest_one NAME [nice...]: one rostest, log in test-results/rostest/NAME.log
+  local name="$1"; shift
+  local t0=$SECONDS rc=0
+  "$@" rostest --results-base-dir="$results/rostest" harness_learning "$name.test" \
+    >"$results/rostest/$name.log" 2>&1 || rc=$?
+  echo "=== rostest $name: $([ $rc -eq 0 ] && echo passed || echo "FAILED ($rc)") in $((SECONDS - t0)) s"
+  [ $rc -eq 0 ] || echo "$name" >>"$results/rostest/failed.txt"
+}
+rostest_lane() {  # rostest_lane NAMES [nice...]: the tests one after another
+  local names="$1" name; shift
+  for name in $names; do rostest_one "$name" "$@"; done
+}
+solo="" heavy="" light=""
 for t in test/rostest/*.test; do
   [ -e "$t" ] || continue
-  echo "=== rostest $t"
-  rostest --results-base-dir="$results/rostest" harness_learning "$(basename "$t")" \
-    >"$results/rostest/$(basename "$t" .test).log" 2>&1 \
-    || { tail -30 "$results/rostest/$(basename "$t" .test).log"; status=1; }
+  name="$(basename "$t" .test)"
+  if [[ " $(echo $SOLO) " == *" $name "* ]]; then solo+=" $name"
+  elif [[ " $(echo $LIGHT) " == *" $name "* ]]; then light+=" $name"
+  else heavy+=" $name"; fi
 done
+mkdir -p "$results/rostest/harness_learning"  # created once here, not by two rostests at once
+t0=$SECONDS
+rostest_lane "$solo"
+if [ "${HL_ROSTEST_LANES:-2}" = 1 ]; then
+  rostest_lane "$heavy $light"
+else
+  rostest_lane "$heavy" nice -n 10 &
+  rostest_lane "$light"
+  wait
+fi
+echo "=== rostest took $((SECONDS - t0)) s"
+if [ -s "$results/rostest/failed.txt" ]; then
+  status=1
+  while read -r name; do
+    echo "=== rostest $name failed; the end of test-results/rostest/$name.log:"
+    tail -30 "$results/rostest/$name.log"
+  done <"$results/rostest/failed.txt"
+fi
 
 python scripts/junit_summary.py "$results" || status=1
 exit $status

@@ -40,10 +40,20 @@ mkdir -p "$HL_WS/src"
 [ "$(readlink "$HL_WS/src/harness_learning")" = "$root" ] || ln -sfn "$root" "$HL_WS/src/harness_learning"
 # shellcheck disable=SC1091
 source .venv/bin/activate
+# ccache (scripts/apt-packages.txt): a new workspace, e.g. a fresh clone's in CI, compiles the
+# C++ core, its bindings and tests (minutes on 2 cores) through it, and CCACHE_BASEDIR makes the
+# paths under $HL_WS relative (every $HL_WS is ~/.cache/harness_learning/NAME-HASH, the same
+# depth), so a clone elsewhere reuses the objects of the same sources (Release: no -g paths).
+# An existing workspace keeps its compiler set-up (switching it would recompile everything).
+launcher=()
+if command -v ccache >/dev/null && [ ! -f "$HL_WS/build/CMakeCache.txt" ]; then
+  launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
+fi
+export CCACHE_BASEDIR="$HL_WS"
 cd "$HL_WS"
 # flock: several shells (or helpers) may build at once; catkin's build tree is not re-entrant.
 flock "$root/.stamps/build.lock" catkin_make -DPYTHON_EXECUTABLE="$root/.venv/bin/python" \
-  -DCMAKE_BUILD_TYPE=Release -DCATKIN_ENABLE_TESTING=ON --make-args all tests -j2 \
+  -DCMAKE_BUILD_TYPE=Release -DCATKIN_ENABLE_TESTING=ON "${launcher[@]}" --make-args all tests -j2 \
   >"$root/.stamps/build.log" 2>&1 || { tail -40 "$root/.stamps/build.log"; echo "[setup] build failed (full log: .stamps/build.log)"; exit 1; }
 echo "[setup] ready: source scripts/env.sh to use the workspace ($HL_WS)"
 if [ -e "$root/.ws" ]; then
