@@ -44,12 +44,13 @@ echo "=== gtest"
 # The rostests, each on a master of its own (a free port). SOLO first, alone: their margins
 # are wall-clock ones that another test's load has broken (the tare's score change under drift
 # is 1.1-1.6 % against its 2 % limit, 2.26 % once beside the simulation lane; move_to's IK has a
-# wall-clock limit). Then two lanes at once: LIGHT, the other tests without a simulation
+# wall-clock limit; learning_server_clock_start replays a start-up race on a wall-clock
+# thread). Then two lanes at once: LIGHT, the other tests without a simulation
 # (ideal_robot_node, single nodes: ~0.7 of a core, wall-clock limits widened for a loaded
-# machine), and every remaining test (MuJoCo as fast as the CPU allows: CPU-bound, in simulated
-# time) at nice 10, so that the light lane's nodes get the CPU they ask for first.
-# HL_ROSTEST_LANES=1 runs all of them one after another.
-SOLO="learning_server_tare move_to"
+# machine), and every remaining test, a new one too (MuJoCo as fast as the CPU allows:
+# CPU-bound, in simulated time) at nice 10, so that the light lane's nodes get the CPU they ask
+# for first. HL_ROSTEST_LANES=1 runs all of them one after another.
+SOLO="learning_server_tare move_to learning_server_clock_start"
 LIGHT="board_markers camera_node contact_force learning_server_cancel learning_server_faults
   learning_server_fuzz learning_server_goals learning_server_hardening trial_bag view_robot"
 rostest_one() {  # rostest_one NAME [nice...]: one rostest, log in test-results/rostest/NAME.log
