@@ -22,6 +22,7 @@ Positions [m] in the tasks' frame.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path as FsPath
 
@@ -77,26 +78,32 @@ def _at(sub: SubPath) -> str:
     return f"({x:.3f}, {y:.3f}, {z:.3f}) m in {sub.task.frame}"
 
 
-def describe_learning_start(plan: HarnessPlan, name: str, root: str | FsPath) -> list[str]:
-    """What the board must look like for sub-path `name` to start, a line per cable (the
-    learned paths in `root`/<task>/best_path.yaml)."""
+def describe_learning_start(plan: HarnessPlan, name: str, root: str | FsPath,
+                            sources: Mapping[str, str] | None = None) -> list[str]:
+    """What the board must look like for sub-path `name` to start, a line per cable. Each
+    earlier sub-path's learned path is named by `sources` (HarnessDir.learned_sources: its
+    best_path.yaml, or its task file when it finished without a successful trial), else as
+    `root`/<task>/best_path.yaml."""
     earlier = plan.before(name)
     sub = plan.sub_paths[len(earlier)]
+
+    def learned(done: SubPath) -> str:
+        return (sources or {}).get(done.name, str(FsPath(root) / done.name / "best_path.yaml"))
+
     lines = []
     for cable in plan.cables:
         one, two = cable.sub_paths
         if cable.cable != sub.task.cable and two in earlier:
             lines.append(f"cable {cable.cable}: routed through {one.task.clip} and "
                          f"{two.task.clip} as its learned paths leave it "
-                         f"({FsPath(root) / one.name / 'best_path.yaml'}, "
-                         f"{FsPath(root) / two.name / 'best_path.yaml'})")
+                         f"({learned(one)}, {learned(two)})")
         elif cable.cable == sub.task.cable and sub.first:
             lines.append(f"cable {cable.cable}: not routed; the fingers closed on it at "
                          f"{sub.name}'s start {_at(sub)}")
         elif cable.cable == sub.task.cable:
             lines.append(f"cable {cable.cable}: in {one.task.clip} as {one.name}'s learned path "
-                         f"leaves it ({FsPath(root) / one.name / 'best_path.yaml'}), the "
-                         f"fingers still closed on it at its end = {sub.name}'s start {_at(sub)}")
+                         f"leaves it ({learned(one)}), the fingers still closed on it at its "
+                         f"end = {sub.name}'s start {_at(sub)}")
         else:
             lines.append(f"cable {cable.cable}: not routed, where it lies at the harness start")
     return lines

@@ -71,6 +71,10 @@ def test_the_operator_is_told_each_cable_and_where_the_fingers_hold(tmp_path):
     assert lines[1].startswith("cable tpc: in clip1 as tpc1's learned path leaves it")
     assert f"tpc2's start ({x:.3f}, {y:.3f}, {z:.3f}) m in panda_link0" in lines[1]
     assert lines[2] == "cable epc: not routed, where it lies at the harness start"
+    no_best = "config/tasks/spc2.yaml (its initial path: no successful trial)"
+    named = hs.describe_learning_start(PLAN, "tpc2", tmp_path, {"spc2": no_best})
+    assert no_best in named[0] and str(tmp_path / "spc2" / "best_path.yaml") not in named[0]
+    assert str(tmp_path / "spc1" / "best_path.yaml") in named[0]
     first = hs.describe_learning_start(PLAN, "spc1", tmp_path)
     assert first[0].startswith("cable spc: not routed; the fingers closed on it at spc1's")
     assert [line.split(":")[0] for line in first] == ["cable spc", "cable tpc", "cable epc"]
