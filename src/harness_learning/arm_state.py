@@ -22,6 +22,7 @@ from harness_learning.execution import GoalError, interpolate_joints, usable_joi
 # hold goes out at the best estimate instead: several periods of every joint-state stream
 # the server meets (robot 1 kHz, simulation 250 Hz, ideal robot 200 Hz).
 HOLD_STATE_WAIT = 0.05
+CLOCK_START_TIMEOUT = 10.0  # [s] wall: longest wait for a node's first /clock (use_sim_time)
 
 
 def goal_since(came: float, now: float) -> float | None:

@@ -47,7 +47,7 @@ from std_srvs.srv import Trigger, TriggerResponse
 from harness_learning import path as hl_path
 from harness_learning.alignment import MarkerNotFoundError, average_poses, detect_marker
 from harness_learning.alignment_config import AlignmentConfig, load_alignment_config
-from harness_learning.arm_state import goal_since, wait_for_clock
+from harness_learning.arm_state import CLOCK_START_TIMEOUT, goal_since, wait_for_clock
 from harness_learning.execution import GoalError, fresh_start_state
 from harness_learning.msg import ExecutePathAction, ExecutePathGoal
 from harness_learning.realignment import AlignmentRecord, shift_parameters
@@ -57,7 +57,6 @@ from harness_learning.ros import convert
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[3]
 JOINT_STATE_WAIT = 1.0  # [s] ROS time: longest wait for a joint state newer than the release
-CLOCK_START_TIMEOUT = 10.0  # [s] wall: longest wait for the first /clock (use_sim_time)
 
 
 class AlignmentError(RuntimeError):

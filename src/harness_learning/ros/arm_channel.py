@@ -41,6 +41,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from harness_learning.arm_state import (
+    CLOCK_START_TIMEOUT,
     HOLD_STATE_WAIT,
     goal_since,
     hold_estimate,
@@ -67,7 +68,6 @@ from harness_learning.ros import convert
 
 JOINT_TOPIC = "/joint_states"
 WRENCH_TOPIC = "/ft_sensor/wrench"
-CLOCK_START_TIMEOUT = 10.0  # [s] wall: longest wait for a goal's first /clock (use_sim_time)
 HOLD_WALL_WAIT = 2.0 * HOLD_STATE_WAIT  # [s] wall bound of that wait (a clock standing still)
 
 
@@ -219,7 +219,7 @@ class ArmChannel:
         force: now in any case (the estimate when none measured since the stop came)."""
         if execution.held or execution.hold_after is None:
             return
-        stamp = None if self._q is None else self._q_stamp
+        stamp = self._latest_stamp()
         decision = hold_from_latest(stamp, execution.hold_after, now)
         if decision and usable_joints(self._q, self._lower, self._upper):
             self._hold_at_locked(execution, self._q, now)
@@ -233,7 +233,7 @@ class ArmChannel:
         the limits are used."""
         if execution.held:
             return
-        q = hold_estimate(self._q, None if self._q is None else self._q_stamp, now,
+        q = hold_estimate(self._q, self._latest_stamp(), now,
                           self.config.joint_state_timeout, execution.plan.times,
                           execution.plan.joints, now - execution.start, self._lower,
                           self._upper)
@@ -287,6 +287,10 @@ class ArmChannel:
             raise LookupError(quote(error)) from error
         return convert.transform_to_matrix(transform)
 
+    def _latest_stamp(self) -> float | None:
+        """[s] header stamp of the latest finite joint state (None: none yet)."""
+        return None if self._q is None else self._q_stamp
+
     def clock_time(self) -> float:
         """[s] rospy time now, once the clock runs: under use_sim_time rospy reads 0 until the
         node's first /clock message; waited for up to CLOCK_START_TIMEOUT wall seconds
@@ -316,7 +320,7 @@ class ArmChannel:
             while True:
                 if self._joint_fault is not None:
                     raise GoalError(self._joint_fault)
-                stamp = None if self._q is None else self._q_stamp
+                stamp = self._latest_stamp()
                 if fresh_start_state(stamp, start, rospy.get_rostime().to_sec(), timeout,
                                      JOINT_TOPIC):
                     return self._q.copy()
