@@ -16,7 +16,8 @@ import pytest
 from harness_learning import report
 from harness_learning.memory import RunMemory
 from harness_learning.path import load_task
-from harness_learning.sim.offline.learn import CONFIG, main
+from harness_learning.sim.offline import learn
+from harness_learning.sim.offline.learn import CONFIG, main, make_pool
 from harness_learning.sim.offline.pool import WorkerPool
 from harness_learning.sim.offline.world_cell import (
     TrialJob,
@@ -39,7 +40,17 @@ def _trials(run_dir: FsPath) -> list[dict]:
 
 
 def test_one_and_two_workers_make_the_same_trials_and_resume_continues(tmp_path: FsPath,
-                                                                        capsys) -> None:
+                                                                        capsys,
+                                                                        monkeypatch) -> None:
+    # The pool hands a job to whichever worker is ready; on a loaded machine one worker can
+    # finish a trial before the other has built its world. Waiting for both makes the
+    # two-process check below deterministic without changing what the loop does.
+    def ready_pool(*args, **kwargs):
+        pool = make_pool(*args, **kwargs)
+        pool.wait_ready()
+        return pool
+
+    monkeypatch.setattr(learn, "make_pool", ready_pool)
     one, two = tmp_path / "one", tmp_path / "two"
     assert main([*ARGS, "--workers", "1", "--budget", "4", "--run-dir", str(one)]) == 0
     # Two workers, stopped after the first generation, then resumed to the same budget.
