@@ -2,17 +2,19 @@
 
 speed: the same learner (same seed: the same candidates) learns the same task for
 ``--generations`` generations once with 1 worker and once with 2 (harness_learning.sim.offline:
-LearningLoop.step_batch on a WorldCell); the wall time of every generation's step_batch is
-measured after the workers have set up, and printed side by side with the load average
-(1 min) before and after, and the ratio 2 workers / 1 worker. The trials of both must be
-identical (checked and printed). Next to it, the machine's own parallel ceiling, measured in
-the same run before and after the learning: ``--ceiling-units`` units of fixed CPU-bound work
-(a pure-Python loop of CEILING_LOOP iterations; the task's world in its start state, the arm
-held still, stepped CEILING_SIM_SECONDS of simulated time) done by 1 process, then shared by
-2 processes at once (the same WorkerPool), the ratio of their wall times (0.5 on two full
-cores); and the pool's ratio over that ceiling (1.0: the pool gets all the machine allows).
-The share of the generation's wall time the workers spent in trials shows the pool's own
-losses (the parent's work between generations, the last trial of a generation alone).
+LearningLoop.step_batch on a WorldCell), the two runs' generations in turns (1, 2, then 2, 1,
+...: a drift of the VM's throughput falls on both); the wall time of every generation's
+step_batch is measured after the workers have set up, and printed side by side with the load
+average (1 min) before each generation and after the last, and the ratio 2 workers / 1 worker.
+The trials of both must be identical (checked and printed). Next to it, the machine's own
+parallel ceiling, measured in the same run before and after the learning: ``--ceiling-units``
+units of fixed CPU-bound work (a pure-Python loop of CEILING_LOOP iterations; the task's world
+in its start state, the arm held still, stepped CEILING_SIM_SECONDS of simulated time) done by
+1 process, then shared by 2 processes at once (the same WorkerPool), the ratio of their wall
+times (0.5 on two full cores); and the pool's ratio over that ceiling (1.0: the pool gets all
+the machine allows). The share of the generation's wall time the workers spent in trials shows
+the pool's own losses (the parent's work between generations, the last trial of a generation
+alone).
 
 warm: the sim-to-real stand-in. For each seed S: learn_offline on the nominal board
 (``--sim-budget`` trials, learner seed S + ``--sim-seed-offset``: the simulation's draws are
@@ -34,7 +36,7 @@ generation at a time until it reached the cold run's final reduction; its whole 
 reach the cold run's final reduction; the median over seeds of their ratio to the cold run's
 trials (the issue's target: ≤ 1/3).
 
-    python bench/offline_bench.py speed [--task spc1] [--generations 2] [--population 8]
+    python bench/offline_bench.py speed [--task spc1] [--generations 4] [--population 8]
         [--ceiling-units 4]
     python bench/offline_bench.py warm [--seeds 0 1 2] [--sim-budget 24] [--budget 24]
         [--workers 2] [--learner ga] [--warm-start-factor 1.0] [--json offline_warm.json]
@@ -83,33 +85,76 @@ def _spec(task: str, overrides: tuple[str, ...] = ()) -> WorldSpec:
     return WorldSpec(board_file=str(CONFIG / "board.yaml"), task=task, board_overrides=overrides)
 
 
-def timed_generations(workers: int, task: str, generations: int, population: int,
-                      seed: int, kind: str) -> dict[str, Any]:
-    """Wall time [s] of each generation's step_batch with `workers` worker processes, and the
-    share of it the workers spent in trials (their execute + check + restore laps)."""
-    spec = _spec(task)
-    task_model = load_task(CONFIG / "tasks" / f"{task}.yaml")
-    config = load_learner_config(CONFIG / "learner.yaml", seed=seed, population=population,
-                                 kind=kind or None, budget=generations * population)
-    with tempfile.TemporaryDirectory() as run_dir, WorkerPool(workers, setup_worker,
-                                                              (spec,)) as pool:
-        memory = RunMemory(run_dir)
-        learner = start_learner(memory, task_model, config, resume=False)
-        loop = LearningLoop(learner, WorldCell(spec, pool, seed), memory, task_model)
-        pool.wait_ready()
-        times, loads = [], [_load()]
-        while not learner.stop():
-            t0 = time.perf_counter()
-            loop.step_batch()
-            times.append(time.perf_counter() - t0)
-            loads.append(_load())
-        records = memory.read_trials()
-        trials = [(t.result.path.to_dict(), t.result.score) for t in records]
+class TimedLearning:
+    """One learner (its seed: its candidates) learning `task` with `workers` worker processes;
+    ``step()`` runs one generation's step_batch and returns its wall time [s], measured after
+    the workers have set up. A context manager: the pool and the run directory go with it."""
+
+    def __init__(self, workers: int, task: str, generations: int, population: int,
+                 seed: int, kind: str) -> None:
+        self.workers = workers
+        self._spec = _spec(task)
+        self._task = load_task(CONFIG / "tasks" / f"{task}.yaml")
+        self._config = load_learner_config(CONFIG / "learner.yaml", seed=seed,
+                                           population=population, kind=kind or None,
+                                           budget=generations * population)
+        self.times: list[float] = []
+        self.loads: list[float] = []
+
+    def __enter__(self) -> TimedLearning:
+        self._dir = tempfile.TemporaryDirectory()
+        self._pool = WorkerPool(self.workers, setup_worker, (self._spec,))
+        self.memory = RunMemory(self._dir.name)
+        self._learner = start_learner(self.memory, self._task, self._config, resume=False)
+        self._loop = LearningLoop(self._learner, WorldCell(self._spec, self._pool,
+                                                           self._config.seed),
+                                  self.memory, self._task)
+        self._pool.wait_ready()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._pool.close()
+        self._dir.cleanup()
+
+    @property
+    def done(self) -> bool:
+        return self._learner.stop()
+
+    def step(self) -> float:
+        self.loads.append(_load())
+        t0 = time.perf_counter()
+        self._loop.step_batch()
+        self.times.append(time.perf_counter() - t0)
+        return self.times[-1]
+
+    def summary(self) -> dict[str, Any]:
+        """Generation wall times [s], load averages, the trials (path, score), the workers'
+        CPU per trial [s] and the share of the wall time they spent in trials (their
+        execute + check + restore laps)."""
+        records = self.memory.read_trials()
         cpu = [float(t.extra["worker_cpu"]) for t in records]
         busy = sum(t.result.timing.get(lap, 0.0) for t in records for lap in WORKER_LAPS)
-    return {"workers": workers, "generation_seconds": times, "load": loads, "trials": trials,
-            "cpu_per_trial": float(np.mean(cpu)), "cpu_seconds": float(np.sum(cpu)),
-            "busy_share": busy / (workers * sum(times))}
+        return {"workers": self.workers, "generation_seconds": list(self.times),
+                "load": [*self.loads, _load()],
+                "trials": [(t.result.path.to_dict(), t.result.score) for t in records],
+                "cpu_per_trial": float(np.mean(cpu)), "cpu_seconds": float(np.sum(cpu)),
+                "busy_share": busy / (self.workers * sum(self.times))}
+
+
+def interleaved_generations(task: str, generations: int, population: int, seed: int,
+                            kind: str) -> list[dict[str, Any]]:
+    """The same learning with 1 and with 2 workers, generation by generation in turns (1, 2,
+    then 2, 1, ...): a drift of the machine's throughput (other tenants of the VM, CPU
+    frequency) falls on both alike instead of on whichever ran second."""
+    with TimedLearning(1, task, generations, population, seed, kind) as one, \
+            TimedLearning(2, task, generations, population, seed, kind) as two:
+        g = 0
+        while not (one.done and two.done):
+            for run in ((one, two) if g % 2 == 0 else (two, one)):
+                if not run.done:
+                    run.step()
+            g += 1
+        return [one.summary(), two.summary()]
 
 
 _CEILING: dict[str, Any] = {}  # this worker's world for the MuJoCo unit
@@ -174,8 +219,8 @@ def _print_ceiling(when: str, c: dict[str, Any], units: int) -> None:
 
 def speed(args: argparse.Namespace) -> None:
     before = ceiling(args.task, args.ceiling_units)
-    runs = [timed_generations(w, args.task, args.generations, args.population, args.seed,
-                              args.learner) for w in (1, 2)]
+    runs = interleaved_generations(args.task, args.generations, args.population, args.seed,
+                                   args.learner)
     after = ceiling(args.task, args.ceiling_units)
     one, two = runs
     print(f"task {args.task}, {args.generations} generations of {args.population} candidates, "
@@ -392,7 +437,7 @@ def main() -> None:
     sub = ap.add_subparsers(dest="what", required=True)
     sp = sub.add_parser("speed")
     sp.add_argument("--task", default="spc1")
-    sp.add_argument("--generations", type=int, default=2)
+    sp.add_argument("--generations", type=int, default=4)
     sp.add_argument("--population", type=int, default=8)
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--learner", default="")
