@@ -73,8 +73,10 @@ from harness_learning.warm_start import load_warm_start
 
 CONFIG = learn.CONFIG
 WORKER_LAPS = ("execute", "picture", "restore")  # world_trial's laps, in the worker
-CEILING_LOOP = 4_000_000  # iterations of the pure-Python unit of the ceiling (~1 CPU s here)
-CEILING_SIM_SECONDS = 2.0  # [s] simulated per MuJoCo unit of the ceiling (~1 CPU s here)
+# Units of about a trial's CPU (measured: 4e6 iterations 0.14-0.28 CPU s, 2 s simulated
+# 0.32-0.49 CPU s): shorter ones let the VM's drift decide their ratio (0.31 seen).
+CEILING_LOOP = 16_000_000  # iterations of the pure-Python unit of the ceiling (~1 CPU s here)
+CEILING_SIM_SECONDS = 5.0  # [s] simulated per MuJoCo unit of the ceiling (~1 CPU s here)
 
 
 def _load() -> float:
@@ -205,7 +207,7 @@ def ceiling(task: str, units: int) -> dict[str, Any]:
     return out
 
 
-CEILING_NAMES = {"python": f"pure-Python loop ({CEILING_LOOP:.0e} iterations)",
+CEILING_NAMES = {"python": f"pure-Python loop ({CEILING_LOOP:.2g} iterations)",
                  "mujoco": f"MuJoCo world ({CEILING_SIM_SECONDS:g} s simulated, start state)"}
 
 
