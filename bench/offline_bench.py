@@ -75,7 +75,7 @@ CONFIG = learn.CONFIG
 WORKER_LAPS = ("execute", "picture", "restore")  # world_trial's laps, in the worker
 # Units of about a trial's CPU (measured: 4e6 iterations 0.14-0.28 CPU s, 2 s simulated
 # 0.32-0.49 CPU s): shorter ones let the VM's drift decide their ratio (0.31 seen).
-CEILING_LOOP = 16_000_000  # iterations of the pure-Python unit of the ceiling (~1 CPU s here)
+CEILING_LOOP = 16_000_000  # iterations of the pure-Python unit of the ceiling (0.6-0.9 CPU s here)
 CEILING_SIM_SECONDS = 5.0  # [s] simulated per MuJoCo unit of the ceiling (~1 CPU s here)
 
 

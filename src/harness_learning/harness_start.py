@@ -24,7 +24,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path as FsPath
 
 from harness_learning.harness import HarnessPlan, SubPath
 
@@ -78,17 +77,16 @@ def _at(sub: SubPath) -> str:
     return f"({x:.3f}, {y:.3f}, {z:.3f}) m in {sub.task.frame}"
 
 
-def describe_learning_start(plan: HarnessPlan, name: str, root: str | FsPath,
-                            sources: Mapping[str, str] | None = None) -> list[str]:
+def describe_learning_start(plan: HarnessPlan, name: str,
+                            sources: Mapping[str, str]) -> list[str]:
     """What the board must look like for sub-path `name` to start, a line per cable. Each
     earlier sub-path's learned path is named by `sources` (HarnessDir.learned_sources: its
-    best_path.yaml, or its task file when it finished without a successful trial), else as
-    `root`/<task>/best_path.yaml."""
+    best_path.yaml, or its task file when it finished without a successful trial)."""
     earlier = plan.before(name)
     sub = plan.sub_paths[len(earlier)]
 
     def learned(done: SubPath) -> str:
-        return (sources or {}).get(done.name, str(FsPath(root) / done.name / "best_path.yaml"))
+        return sources.get(done.name, f"{done.name}: not learned")
 
     lines = []
     for cable in plan.cables:

@@ -62,7 +62,8 @@ def test_an_unknown_sub_path_is_refused_naming_it():
 
 def test_the_operator_is_told_each_cable_and_where_the_fingers_hold(tmp_path):
     tpc2 = PLAN.sub_paths[3]
-    lines = hs.describe_learning_start(PLAN, "tpc2", tmp_path)
+    best = {s.name: str(tmp_path / s.name / "best_path.yaml") for s in PLAN.sub_paths}
+    lines = hs.describe_learning_start(PLAN, "tpc2", best)
     assert len(lines) == 3
     assert lines[0].startswith("cable spc: routed through clip1 and clip2")
     assert str(tmp_path / "spc1" / "best_path.yaml") in lines[0]
@@ -72,10 +73,10 @@ def test_the_operator_is_told_each_cable_and_where_the_fingers_hold(tmp_path):
     assert f"tpc2's start ({x:.3f}, {y:.3f}, {z:.3f}) m in panda_link0" in lines[1]
     assert lines[2] == "cable epc: not routed, where it lies at the harness start"
     no_best = "config/tasks/spc2.yaml (its initial path: no successful trial)"
-    named = hs.describe_learning_start(PLAN, "tpc2", tmp_path, {"spc2": no_best})
+    named = hs.describe_learning_start(PLAN, "tpc2", {**best, "spc2": no_best})
     assert no_best in named[0] and str(tmp_path / "spc2" / "best_path.yaml") not in named[0]
     assert str(tmp_path / "spc1" / "best_path.yaml") in named[0]
-    first = hs.describe_learning_start(PLAN, "spc1", tmp_path)
+    first = hs.describe_learning_start(PLAN, "spc1", {})
     assert first[0].startswith("cable spc: not routed; the fingers closed on it at spc1's")
     assert [line.split(":")[0] for line in first] == ["cable spc", "cable tpc", "cable epc"]
     assert all("not routed" in line for line in first)

@@ -291,8 +291,7 @@ class HarnessSupervisor:
         if moves.confirm:
             self.wait_for_operator(f"the start state of sub-path {sub.name}",
                                    harness_start.describe_learning_start(
-                                       self.plan, sub.name, self.dir.root,
-                                       self.dir.learned_sources(self.state)))
+                                       self.plan, sub.name, self.dir.learned_sources(self.state)))
         for name in moves.execute:
             rospy.loginfo("harness: to %s's start: executing %s's learned path", sub.name, name)
             result = self.cell.arm.execute_path(self.dir.learned_path(name))
