@@ -34,7 +34,9 @@ fingerprint it ran with). ``--accept-code-change`` continues a file whose code c
 after one stored initial path per task re-runs with the path and scores the file holds, and,
 when a learner's code changed, the first LEARNER_REPLAY_TRIALS trials of one stored run per
 learner re-run with the scores it holds, exactly (recorded in the session's meta; a learner's
-change that only shows later in a run is not caught). Without --resume an
+change that only shows later in a run is not caught). ``--replace bo`` is for a learner
+changed on purpose: its stored runs are dropped (how many, in the session's meta) and run
+again with its new code; the other learners' runs are replayed as above. Without --resume an
 existing --json file with runs is refused (not overwritten). Jobs run most informative first,
 so a partial run is already a comparison: all tasks, own initial paths, the first five seeds,
 ga and bo; then the perturbed initial paths; then the other learners; then further seeds.
@@ -42,7 +44,7 @@ ga and bo; then the perturbed initial paths; then the other learners; then furth
     python bench/learner_bench.py [--tasks spc1 tpc1] [--seeds 0 1 2] [--budget 64]
         [--learners ga cmaes random bo] [--initial own perturbed] [--workers 2]
         [--json learner_bench.json] [--plot learner_bench.png] [--set bo.budget=32 ...]
-        [--resume [--accept-code-change]]
+        [--resume [--accept-code-change] [--replace bo ...]]
     python bench/learner_bench.py --summarise learner_bench.json   # table + plot of a (partial) run
 """
 
@@ -442,6 +444,16 @@ def learner_replay_jobs(runs: Sequence[Mapping[str, Any]], starts: Sequence[Mapp
     return list(chosen.values())
 
 
+def drop_learner_runs(runs: Sequence[dict[str, Any]], learners: Sequence[str]
+                      ) -> tuple[list[dict[str, Any]], dict[str, int]]:
+    """(the runs of every other learner, {learner: how many of its runs were dropped}): what
+    --replace keeps of a file whose `learners`' code changed on purpose (their runs are
+    run again with the new code; the others are checked by the replay as usual)."""
+    kept = [r for r in runs if r["learner"] not in learners]
+    dropped = {name: sum(r["learner"] == name for r in runs) for name in learners}
+    return kept, dropped
+
+
 def learner_replay_mismatch(runs: Sequence[Mapping[str, Any]],
                             again: Sequence[Mapping[str, Any]]) -> str:
     """"" when every replayed run told the stored runs' first trials exactly (score, success,
@@ -621,6 +633,10 @@ def main() -> None:
                     help="with --resume: continue a file made with other code (not the "
                          "learners') when one stored initial path per task re-runs with the "
                          "same path and scores; recorded in the file's sessions")
+    ap.add_argument("--replace", nargs="+", default=[], choices=list(LEARNERS),
+                    metavar="LEARNER",
+                    help="with --resume: drop these learners' stored runs (their code changed "
+                         "on purpose) and run them again; the other learners' runs are kept")
     args = ap.parse_args()
     if args.summarise:
         runs = json.loads(FsPath(args.summarise).read_text())["runs"]
@@ -638,14 +654,17 @@ def main() -> None:
         LEARNERS[learner][key] = type(base[key])(value)
     code = code_fingerprint()
     old, changed = _earlier(args.json, args.resume, code, args.accept_code_change)
-    runs: list[dict[str, Any]] = list(old.get("runs", []))
+    if args.replace and not args.resume:
+        raise SystemExit("--replace needs --resume: it changes an existing --json file")
+    runs, dropped = drop_learner_runs(list(old.get("runs", [])), args.replace)
     starts: list[dict[str, Any]] = list(old.get("initial_paths", []))
     session = {"args": vars(args), "commit": _git("rev-parse", "HEAD"),
                "sim_dirty": _git("status", "--porcelain", "--", "src/harness_learning/sim",
                                  "config/board.yaml"),
                "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
                            "load_start": os.getloadavg()},
-               "started": time.time(), "runs_before": len(runs), "code": code["hash"]}
+               "started": time.time(), "runs_before": len(runs), "code": code["hash"],
+               "replaced": dropped}
     meta = {**{k: v for k, v in old.items() if k not in ("summary", "runs")},
             "code": code, "protocol": PROTOCOL, "score_kind": base["score_kind"],
             "learners": LEARNERS, "sessions": [*old.get("sessions", []), session]}
@@ -660,8 +679,10 @@ def main() -> None:
         key = {k: j[k] for k in START_FIELDS}
         if start_key(key) not in cached and key not in wanted:
             wanted.append(key)
-    print(f"{len(runs)} runs in {args.json} already, {len(jobs)} to run; {len(cached)} initial "
-          f"paths cached, {len(wanted)} to evaluate", flush=True)
+    print(f"{len(runs)} runs in {args.json} already"
+          + "".join(f" ({n} {name} runs dropped: --replace)" for name, n in dropped.items())
+          + f", {len(jobs)} to run; {len(cached)} initial paths cached, {len(wanted)} to "
+          f"evaluate", flush=True)
     t0 = time.perf_counter()
     # harness_learning.sim.offline's pool (spawned workers given the devel space's package, each
     # building its own world; a worker that dies costs its job only, run again in a new one)

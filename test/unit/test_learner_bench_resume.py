@@ -224,3 +224,14 @@ def test_an_accepted_learner_change_re_runs_the_first_trials_of_one_run_per_lear
     assert bench.learner_replay_mismatch(runs, again) == (
         f"spc1 own seed {first['random']} random: trial 5 told "
         f"[{-105.0 - first['random']}, True, ''] stored, [-106.5, True, ''] now")
+
+
+def test_replace_drops_only_the_named_learners_runs_so_that_they_run_again():
+    jobs = _jobs()
+    done = [_run_of(j) for j in jobs]
+    kept, dropped = bench.drop_learner_runs(done, ["bo"])
+    assert dropped == {"bo": 6 * 2 * 5} and {r["learner"] for r in kept} == {"ga", "cmaes",
+                                                                              "random"}
+    left = bench.pending(jobs, kept)
+    assert {j["learner"] for j in left} == {"bo"} and len(left) == 6 * 2 * 5
+    assert bench.drop_learner_runs(done, []) == (done, {})
