@@ -36,7 +36,7 @@ generation at a time until it reached the cold run's final reduction; its whole 
 reach the cold run's final reduction; the median over seeds of their ratio to the cold run's
 trials (the issue's target: ≤ 1/3).
 
-    python bench/offline_bench.py speed [--task spc1] [--generations 4] [--population 8]
+    python bench/offline_bench.py speed [--task spc1] [--generations 4] [--population 8] [--elite 4]
         [--ceiling-units 4]
     python bench/offline_bench.py warm [--seeds 0 1 2] [--sim-budget 24] [--budget 24]
         [--workers 2] [--learner ga] [--warm-start-factor 1.0] [--json offline_warm.json]
@@ -89,16 +89,18 @@ def _spec(task: str, overrides: tuple[str, ...] = ()) -> WorldSpec:
 
 class TimedLearning:
     """One learner (its seed: its candidates) learning `task` with `workers` worker processes;
-    ``step()`` runs one generation's step_batch and returns its wall time [s], measured after
-    the workers have set up. A context manager: the pool and the run directory go with it."""
+    ``step()`` runs one generation's step_batch and appends its wall time [s] to ``times``,
+    measured after the workers have set up. A context manager: the pool and the run
+    directory go with it."""
 
     def __init__(self, workers: int, task: str, generations: int, population: int,
-                 seed: int, kind: str) -> None:
+                 seed: int, kind: str, elite: int = 0) -> None:
         self.workers = workers
         self._spec = _spec(task)
         self._task = load_task(CONFIG / "tasks" / f"{task}.yaml")
         self._config = load_learner_config(CONFIG / "learner.yaml", seed=seed,
-                                           population=population, kind=kind or None,
+                                           population=population, elite=elite or None,
+                                           kind=kind or None,
                                            budget=generations * population)
         self.times: list[float] = []
         self.loads: list[float] = []
@@ -122,12 +124,11 @@ class TimedLearning:
     def done(self) -> bool:
         return self._learner.stop()
 
-    def step(self) -> float:
+    def step(self) -> None:
         self.loads.append(_load())
         t0 = time.perf_counter()
         self._loop.step_batch()
         self.times.append(time.perf_counter() - t0)
-        return self.times[-1]
 
     def summary(self) -> dict[str, Any]:
         """Generation wall times [s], load averages, the trials (path, score), the workers'
@@ -144,12 +145,12 @@ class TimedLearning:
 
 
 def interleaved_generations(task: str, generations: int, population: int, seed: int,
-                            kind: str) -> list[dict[str, Any]]:
+                            kind: str, elite: int = 0) -> list[dict[str, Any]]:
     """The same learning with 1 and with 2 workers, generation by generation in turns (1, 2,
     then 2, 1, ...): a drift of the machine's throughput (other tenants of the VM, CPU
     frequency) falls on both alike instead of on whichever ran second."""
-    with TimedLearning(1, task, generations, population, seed, kind) as one, \
-            TimedLearning(2, task, generations, population, seed, kind) as two:
+    with TimedLearning(1, task, generations, population, seed, kind, elite) as one, \
+            TimedLearning(2, task, generations, population, seed, kind, elite) as two:
         g = 0
         while not (one.done and two.done):
             for run in ((one, two) if g % 2 == 0 else (two, one)):
@@ -222,7 +223,7 @@ def _print_ceiling(when: str, c: dict[str, Any], units: int) -> None:
 def speed(args: argparse.Namespace) -> None:
     before = ceiling(args.task, args.ceiling_units)
     runs = interleaved_generations(args.task, args.generations, args.population, args.seed,
-                                   args.learner)
+                                   args.learner, args.elite)
     after = ceiling(args.task, args.ceiling_units)
     one, two = runs
     print(f"task {args.task}, {args.generations} generations of {args.population} candidates, "
@@ -441,6 +442,8 @@ def main() -> None:
     sp.add_argument("--task", default="spc1")
     sp.add_argument("--generations", type=int, default=4)
     sp.add_argument("--population", type=int, default=8)
+    sp.add_argument("--elite", type=int, default=0,
+                    help="GA paths kept per generation; 0: learner.yaml's (below --population)")
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--learner", default="")
     sp.add_argument("--ceiling-units", type=int, default=4,
