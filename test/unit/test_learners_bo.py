@@ -16,6 +16,7 @@ from harness_learning.learners import (
     load_learner_config,
     make_learner,
 )
+from harness_learning.learners.bo import P_SAFE
 from harness_learning.learners.box import BoxSpace
 
 SPACE = BoxSpace(INITIAL)
@@ -121,23 +122,49 @@ def test_failures_are_constraints_the_learner_then_avoids():
 
 
 @pytest.mark.parametrize("seed", [0, 1])
-def test_the_feasibility_model_keeps_new_candidates_away_from_where_trials_failed(
-        seed, monkeypatch):
+def test_the_feasibility_model_keeps_new_candidates_away_from_where_trials_failed(seed):
     """Same history (24 trials, some of them failed), trust region widened to the whole boxes:
-    30 proposals avoid the failing half-space with the feasibility model and do not
-    without it (P_SAFE = 0: every point counts as safe)."""
+    of the points drawn for the next candidates, those the feasibility model admits
+    (P(success) >= P_SAFE) lie in the failing half-space at most half as often as all drawn
+    points do, and those it rejects more often than the admitted ones."""
     learner = bo(seed=seed, trust_region=1.0, batch=8)
     for _ in range(3):
         run_generation(learner)
     assert sum(not r.all_ok for r in learner.records) >= 2
-    state = json.loads(json.dumps(learner.state()))
-    unsafe_share = {}
-    for p_safe in (0.8, 0.0):
-        monkeypatch.setattr("harness_learning.learners.bo.P_SAFE", p_safe)
-        again = from_state(state)
-        again.length = 1.0
-        unsafe_share[p_safe] = sum(unsafe(p) for p in again._propose(30)) / 30
-    assert unsafe_share[0.8] <= 0.1 and unsafe_share[0.0] >= 0.25
+    again = from_state(json.loads(json.dumps(learner.state())))
+    again.length = 1.0
+    centre = again._centre()
+    points = again._trust_region_points(SPACE.z(centre.path), again._waypoint_weights(centre))
+    x, ok, _ = again._observations()
+    admitted = again._success_probability(x, ok, points) >= P_SAFE
+    fails = np.array([unsafe(SPACE.path(z)) for z in points])
+    assert 0.1 < admitted.mean() < 1.0 and fails.mean() >= 0.15
+    assert fails[admitted].mean() <= 0.5 * fails.mean()
+    assert fails[~admitted].mean() > fails[admitted].mean()
+
+
+def _asks_with_the_worst_run_scaled(factor, generations=3):
+    """The asks of generations 1..generations of a bo learner told synthetic results, the
+    worst successful run of generation 0 told with its score × factor."""
+    learner = bo(seed=6, batch=6, reruns=1)
+    gen0 = learner.ask()
+    results = [synthetic_result(p) for p in gen0]
+    worst = min(range(len(results)), key=lambda k: results[k].score)
+    results[worst] = fixed_score_result(gen0[worst], results[worst].score * factor)
+    learner.tell(results)
+    asks = []
+    for _ in range(generations):
+        asks.append(learner.ask())
+        learner.tell([synthetic_result(p) for p in asks[-1]])
+    return asks
+
+
+def test_how_much_worse_the_worst_runs_were_does_not_move_the_score_model(monkeypatch):
+    """Targets below their median are raised to it: a run 100× worse than the others changes
+    nothing the learner asks next; with the raw −ln|S| as targets it does."""
+    assert _asks_with_the_worst_run_scaled(100.0) == _asks_with_the_worst_run_scaled(1.0)
+    monkeypatch.setattr("harness_learning.learners.bo.score_targets", lambda y: y)
+    assert _asks_with_the_worst_run_scaled(100.0) != _asks_with_the_worst_run_scaled(1.0)
 
 
 def test_reported_best_is_the_mean_of_its_repeated_runs():

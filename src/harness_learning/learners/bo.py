@@ -24,7 +24,11 @@ One generation is ``batch`` paths, in run order:
     none is, has the largest probability of success).
 
 The score GP models y = −ln|S| of every successful run (a relative model of |S|, so the N⁴ of
-peak_mean_variance does no harm); the feasibility GP models ±1 for every run (motion and
+peak_mean_variance does no harm), with every y below the median of them raised to it
+(``score_targets``): a stationary GP with one length-scale cannot fit both the cliff of a path
+a hundred times worse than the initial one (a wide trust region makes a few) and the shallow
+valley near the best, where the next candidates are chosen, and the worse half of the runs
+then sets its length-scale and noise. The feasibility GP models ±1 for every run (motion and
 insertion succeeded or not). The trust region's half-side L (box units, initially
 ``trust_region``, by default the whole box: broad while nothing failed) halves after a
 generation with any failed trial (failures shrink the region explored around them), grows
@@ -74,6 +78,12 @@ KEEP_PENALTIES = 8  # records of best mean that keep their per-sample penalties 
 IMPROVEMENT = 1e-3  # relative rise of the centre's mean score that counts as improving
 SCORE_NOISES = np.array([1e-4, 1e-3, 1e-2, 0.05, 0.2, 0.5])  # σ_n² on standardised targets
 FEASIBILITY_NOISES = np.array([0.05, 0.2, 0.5])  # σ_n² on the ±1 indicator
+
+
+def score_targets(y: np.ndarray) -> np.ndarray:
+    """The score GP's targets: y (−ln|S| of successful runs) with each value below their
+    median raised to the median (see the module docstring)."""
+    return np.maximum(y, np.median(y))
 
 
 @dataclass
@@ -276,7 +286,8 @@ class TrustRegionLearner(GenerationalLearner):
         x, ok, y = self._observations()
         p_safe = self._success_probability(x, ok, points)
         if ok.any():
-            gp = GaussianProcess.fit(x[ok], y[ok], self._lengthscales(), SCORE_NOISES)
+            gp = GaussianProcess.fit(x[ok], score_targets(y[ok]), self._lengthscales(),
+                                     SCORE_NOISES)
             draws = gp.sample(points, self.rng, n)
         else:
             draws = self.rng.random((n, len(points)))
