@@ -638,6 +638,8 @@ def main() -> None:
                     help="with --resume: drop these learners' stored runs (their code changed "
                          "on purpose) and run them again; the other learners' runs are kept")
     args = ap.parse_args()
+    if args.replace and not args.resume:
+        raise SystemExit("--replace needs --resume: it changes an existing --json file")
     if args.summarise:
         runs = json.loads(FsPath(args.summarise).read_text())["runs"]
         print_table(summarise(runs))
@@ -654,8 +656,6 @@ def main() -> None:
         LEARNERS[learner][key] = type(base[key])(value)
     code = code_fingerprint()
     old, changed = _earlier(args.json, args.resume, code, args.accept_code_change)
-    if args.replace and not args.resume:
-        raise SystemExit("--replace needs --resume: it changes an existing --json file")
     runs, dropped = drop_learner_runs(list(old.get("runs", [])), args.replace)
     starts: list[dict[str, Any]] = list(old.get("initial_paths", []))
     session = {"args": vars(args), "commit": _git("rev-parse", "HEAD"),
