@@ -19,7 +19,9 @@ def measured_waypoint_times(times: np.ndarray, joints: np.ndarray,
     waypoints, so a path that comes back near a waypoint is not matched out of order. Where
     the arm rests at a waypoint (samples within tolerance [rad] of the closest, encoder
     noise), the first waypoint is passed when the arm leaves it (its departure: the path
-    starts there) and every other one when the arm arrives (the path ends on arrival). Each
+    starts there; so is any next one matched to the same rest, e.g. the path's first waypoint
+    after the trajectory's start) and every other one when the arm arrives (the path ends
+    on arrival). Each
     pass is refined to the closest point on the segments to the neighbouring samples, linear
     in time.
     """
@@ -39,12 +41,18 @@ def measured_waypoint_times(times: np.ndarray, joints: np.ndarray,
     for index in reversed(best_before):
         passes.append(int(index[passes[-1]]))
     passes.reverse()
-    last = passes[1] if len(passes) > 1 else times.size - 1
+    # The rest at the start ends at the first pass after it: a waypoint at the start itself
+    # (the server's targets: the start, then the path's first waypoint) is passed on departure.
+    later = [i for i in passes[1:] if i > passes[0]]
+    last = later[0] if later else times.size - 1
     while passes[0] < last and distance[0, passes[0] + 1] <= distance[0, passes[0]] + tolerance:
         passes[0] += 1  # still resting at the start: it departs later
+    at_start = [m for m, i in enumerate(passes) if i <= passes[0]]
+    passes = [max(i, passes[0]) for i in passes]
     result = np.array([_refined_time(times, joints, targets[m], i) for m, i in enumerate(passes)])
     if len(passes) > 1:  # a rest at the start or the end: between two samples, at their speed
-        result[0] = _edge_time(times, joints, targets[0], passes[0], +1, tolerance, result[0])
+        result[at_start] = _edge_time(times, joints, targets[0], passes[0], +1, tolerance,
+                                      result[0])
         result[-1] = _edge_time(times, joints, targets[-1], passes[-1], -1, tolerance, result[-1])
     return result
 

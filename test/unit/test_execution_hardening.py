@@ -250,6 +250,19 @@ def test_measured_passes_are_the_departure_from_the_start_and_the_arrival_at_the
         measured_waypoint_times(np.zeros(0), np.zeros((0, 7)), waypoints)
 
 
+def test_a_first_waypoint_at_the_start_does_not_end_the_rest_there() -> None:
+    # The server's targets: the trajectory's start, then the path's waypoints, the first at
+    # the start. Joint states from 0.13 s before the command came late, all at rest: the
+    # departure is where the arm left, not the first of them.
+    waypoints = np.array([READY, READY + 0.1])
+    _, joints, _ = uneven_motion(waypoints, [1.0])
+    resting = np.vstack([np.tile(READY, (26, 1)), joints])
+    stamps = np.arange(len(resting)) / 200.0 - 0.13
+    targets = np.vstack([READY, waypoints])
+    passes = measured_waypoint_times(stamps, resting, targets)
+    np.testing.assert_allclose(passes, [0.0, 0.0, 1.0], atol=1e-9)
+
+
 def test_ideal_robot_config_reads_the_drift_and_the_fault_components() -> None:
     ideal = yaml.safe_load((CONFIG / "ideal_robot.yaml").read_text())
     config = IdealRobotConfig.from_config(RobotConfig.from_dict(ROBOT_YAML), ideal)
