@@ -68,6 +68,9 @@ from harness_learning.ros import convert
 
 JOINT_TOPIC = "/joint_states"
 WRENCH_TOPIC = "/ft_sensor/wrench"
+# [messages] each stream's subscriber queue: rospy drops the oldest of a burst beyond it, and a
+# stall of this process (a loaded machine) delivers one; 1 s of either stream at 1 kHz.
+STREAM_QUEUE = 1000
 HOLD_WALL_WAIT = 2.0 * HOLD_STATE_WAIT  # [s] wall bound of that wait (a clock standing still)
 
 
@@ -121,8 +124,9 @@ class ArmChannel:
         self._tf_buffer = tf2_ros.Buffer()
         self._tf_listener = tf2_ros.TransformListener(self._tf_buffer)
         self._command_pub = self._new_publisher()
-        rospy.Subscriber(JOINT_TOPIC, JointState, self._on_joint_state, queue_size=10)
-        rospy.Subscriber(WRENCH_TOPIC, WrenchStamped, self._on_wrench, queue_size=100,
+        rospy.Subscriber(JOINT_TOPIC, JointState, self._on_joint_state, queue_size=STREAM_QUEUE,
+                         tcp_nodelay=True)
+        rospy.Subscriber(WRENCH_TOPIC, WrenchStamped, self._on_wrench, queue_size=STREAM_QUEUE,
                          tcp_nodelay=True)
 
     def _new_publisher(self) -> rospy.Publisher:
