@@ -16,6 +16,7 @@ Parameters (private): the keys of config/robot.yaml and config/ideal_robot.yaml;
 
 from __future__ import annotations
 
+import math
 import threading
 
 import numpy as np
@@ -31,6 +32,8 @@ from harness_learning.ideal_robot_model import FAULTS, IdealRobotConfig, Traject
 from harness_learning.robot_config import RobotConfig
 from harness_learning.ros import convert
 
+MAX_BACKLOG = 0.5  # [s] longest stall whose samples are published late rather than skipped
+
 
 class IdealRobot:
     """Publishes joint states and wrenches of a robot that moves exactly as commanded."""
@@ -43,8 +46,13 @@ class IdealRobot:
         self._drift_on = 0.0  # [s] rospy time the bias drift was switched on
         self._rng = np.random.default_rng(config.seed)
         self._lock = threading.Lock()
-        self._joint_pub = rospy.Publisher("/joint_states", JointState, queue_size=10)
-        self._wrench_pub = rospy.Publisher("/ft_sensor/wrench", WrenchStamped, queue_size=50)
+        # Queues that hold a MAX_BACKLOG burst of late samples (spin).
+        self._joint_pub = rospy.Publisher("/joint_states", JointState,
+                                          queue_size=math.ceil(config.joint_state_rate
+                                                               * MAX_BACKLOG) + 10)
+        self._wrench_pub = rospy.Publisher("/ft_sensor/wrench", WrenchStamped,
+                                           queue_size=math.ceil(config.wrench_rate
+                                                                * MAX_BACKLOG) + 10)
         rospy.Subscriber(config.command_topic, JointTrajectory, self._on_command, queue_size=10)
         self._services = [rospy.Service(f"~{name}", SetBool, self._fault_switch(name))
                           for name in FAULTS]
@@ -84,7 +92,7 @@ class IdealRobot:
         if faults["force_spike"]:
             extra[2] += cfg.spike_force
         if faults["bias_drift"]:
-            extra += cfg.drift.force(now - self._drift_on)
+            extra += cfg.drift.force(max(0.0, now - self._drift_on))
         noise = self._rng.normal(0.0, profile.noise_std, 3) if profile.noise_std > 0 else None
         wrench = profile.wrench(base_from_sensor, p_tcp, extra_force=extra, noise=noise)
         if faults["nan_wrench"]:
@@ -92,34 +100,45 @@ class IdealRobot:
         return wrench
 
     def spin(self) -> None:
-        """Publishes at wrench_rate; joint states every k-th cycle (k = wrench/joint rate)."""
+        """Publishes a wrench every 1/wrench_rate [s] and a joint state every k-th sample
+        (k = wrench/joint rate), each taken at its time on a fixed grid and stamped with it,
+        as a sensor samples on its own clock: after a stall of this node (a loaded machine)
+        the samples due meanwhile go out at once, late, not lost (up to MAX_BACKLOG [s]; a
+        longer stall or a clock jump restarts the grid at the present)."""
         cfg = self._config
         every = max(1, round(cfg.wrench_rate / cfg.joint_state_rate))
-        cycle_rate = max(cfg.wrench_rate, cfg.joint_state_rate)
-        rate = rospy.Rate(cycle_rate)
-        cycle = 0
+        period = 1.0 / max(cfg.wrench_rate, cfg.joint_state_rate)  # [s]
+        cycle, due = 0, rospy.get_rostime().to_sec()
         while not rospy.is_shutdown():
-            stamp = rospy.get_rostime()
-            with self._lock:
-                faults = dict(self._faults)
-                q = self._follower.position(stamp.to_sec())
-                if faults["creep"]:
-                    q = q + np.eye(len(q))[0] * cfg.creep_rate / cycle_rate
-                    self._follower.hold(q)
-            if cycle % every == 0 and not faults["freeze_joint_states"]:
-                published = q.copy()
-                if faults["nan_joint_state"]:
-                    published[cfg.nan_joint] = np.nan
-                self._joint_pub.publish(convert.joint_state_msg(cfg.joint_names, published,
-                                                                stamp))
-            if not faults["drop_wrench"]:
-                wrench = self._wrench(q, faults, stamp.to_sec())
-                self._wrench_pub.publish(convert.array_to_wrench(wrench, cfg.sensor_frame, stamp))
-            cycle += 1
+            now = rospy.get_rostime().to_sec()
+            if now - due > MAX_BACKLOG or due - now > 2.0 * period:
+                due = now
+            while due <= now:
+                self._publish_sample(due, cycle % every == 0, period)
+                cycle, due = cycle + 1, due + period
             try:
-                rate.sleep()
+                rospy.sleep(due - rospy.get_rostime().to_sec())
             except rospy.ROSTimeMovedBackwardsException:
                 continue
+
+    def _publish_sample(self, t: float, with_joints: bool, period: float) -> None:
+        """The wrench (and, with_joints, the joint state) of the arm at time t [s]."""
+        cfg = self._config
+        stamp = rospy.Time.from_sec(t)
+        with self._lock:
+            faults = dict(self._faults)
+            q = self._follower.position(t)
+            if faults["creep"]:
+                q = q + np.eye(len(q))[0] * cfg.creep_rate * period
+                self._follower.hold(q)
+        if with_joints and not faults["freeze_joint_states"]:
+            published = q.copy()
+            if faults["nan_joint_state"]:
+                published[cfg.nan_joint] = np.nan
+            self._joint_pub.publish(convert.joint_state_msg(cfg.joint_names, published, stamp))
+        if not faults["drop_wrench"]:
+            wrench = self._wrench(q, faults, t)
+            self._wrench_pub.publish(convert.array_to_wrench(wrench, cfg.sensor_frame, stamp))
 
 
 def main() -> None:
