@@ -337,6 +337,25 @@ def interpolate_joints(times: np.ndarray, joints: np.ndarray, t: float) -> np.nd
     return joints[i] + alpha * (joints[i + 1] - joints[i])
 
 
+EDGE_STALL = 1.5  # sample intervals: a longer wait for the first (last) sample is a stall
+
+
+def _time_grid(stamps: np.ndarray, start: float | None, end: float | None) -> np.ndarray:
+    """Uniform grid [s] for stamps (rising, ≥ 2) inside [start, end]: as many points as
+    samples, from the first to the last, extended to start (end) at the median sample
+    interval where the first (last) sample came more than EDGE_STALL intervals after (before)
+    it. Within that the offset is the sampling's own resolution, not a stall."""
+    step = float(np.median(np.diff(stamps)))  # [s] the stream's sample interval
+    first, last, extra = float(stamps[0]), float(stamps[-1]), 0
+    if start is not None and first - start > EDGE_STALL * step:
+        extra += round((first - start) / step)
+        first = float(start)
+    if end is not None and end - last > EDGE_STALL * step:
+        extra += round((end - last) / step)
+        last = float(end)
+    return np.linspace(first, last, stamps.size + extra)
+
+
 class ForceRecorder:
     """Contact-force samples of one execution (DESIGN §6), checked against the force limit.
 
@@ -388,18 +407,26 @@ class ForceRecorder:
 
         start, end [s]: only the samples stamped within [start, end] (the motion itself, not
         the wait before it or the rest after it). When every sample has a stamp, the forces
-        are first put on a uniform time grid of as many samples (linear interpolation), so a
-        stream with gaps or jitter is binned by time, as DESIGN §7 assumes of the sensor.
+        are first put on a uniform time grid (linear interpolation), so a stream with gaps or
+        jitter is binned by time, as DESIGN §7 assumes of the sensor. The grid runs from the
+        first sample to the last, unless the stream stalled at an edge of [start, end] (no
+        sample within EDGE_STALL sample intervals of it): then it runs to that edge, bridged
+        to the sample just outside (held where none came), so the motion keeps its time axis
+        (the waypoint bins'), not one stretched over the samples that came.
         """
         forces = np.asarray(self._forces, dtype=float)
         stamps = np.asarray(self._stamps, dtype=float)
-        if start is not None or end is not None:
-            lo = -math.inf if start is None else start
-            hi = math.inf if end is None else end
-            inside = (stamps >= lo) & (stamps <= hi)
-            forces, stamps = forces[inside], stamps[inside]
-        if forces.size == 0:
+        lo = -math.inf if start is None else start
+        hi = math.inf if end is None else end
+        window = (np.arange(stamps.size) if start is None and end is None
+                  else np.flatnonzero((stamps >= lo) & (stamps <= hi)))
+        if window.size == 0:
             raise GoalError("no wrench sample was received while moving")
-        if forces.size > 1 and np.all(np.isfinite(stamps)) and np.all(np.diff(stamps) > 0.0):
-            forces = np.interp(np.linspace(stamps[0], stamps[-1], forces.size), stamps, forces)
+        around = slice(max(int(window[0]) - 1, 0), int(window[-1]) + 2)  # and one either side
+        timed = np.all(np.isfinite(stamps[around])) and np.all(np.diff(stamps[around]) > 0.0)
+        if window.size > 1 and timed:
+            grid = _time_grid(stamps[window], start, end)
+            forces = np.interp(grid, stamps[around], forces[around])
+        else:
+            forces = forces[window]
         return np.asarray(self._core.resample_forces(forces, n_r), dtype=float)

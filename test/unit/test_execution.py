@@ -154,6 +154,38 @@ def test_recorder_without_samples_fails_with_a_message() -> None:
         ForceRecorder(0.09, 60.0, core).resampled(1000)
 
 
+def _ramp_recorder(stamps: np.ndarray) -> ForceRecorder:
+    """A recorder of F = 10 t [N] (along sensor z) sampled at stamps [s]."""
+    recorder = ForceRecorder(d_sc=0.09, force_limit=1e6, core=core)
+    for t in stamps:
+        recorder.add(np.array([0.0, 0.0, 10.0 * t, 0.0, 0.0, 0.0]), stamp=float(t))
+    return recorder
+
+
+def test_a_stream_stalled_at_the_motions_start_keeps_the_motions_time_axis() -> None:
+    # The motion runs 0..1 s, sampled at 500 Hz; the stream stalls for its first 0.2 s.
+    stamps = np.arange(0.0, 1.0005, 0.002)
+    stalled = _ramp_recorder(stamps[stamps > 0.2]).resampled(100, 0.0, 1.0)
+    # The last 80 bins are the ramp at its times, not the 0.2..1 s ramp stretched over 0..1 s.
+    bins = (np.arange(100) + 0.5) / 100
+    np.testing.assert_allclose(stalled[25:], 10.0 * bins[25:], atol=0.06)
+    np.testing.assert_allclose(stalled[:15], 2.0, atol=0.02)  # held at the first sample's 2 N
+    # A stall at the end, with the first sample after it (the server waits for one) outside
+    # the window: the gap is bridged to that sample, so every bin is the ramp's.
+    late = _ramp_recorder(np.append(stamps[stamps < 0.8], 1.1)).resampled(100, 0.0, 1.0)
+    np.testing.assert_allclose(late, 10.0 * bins, atol=0.06)
+
+
+def test_a_first_sample_within_the_sampling_resolution_of_the_start_is_the_start() -> None:
+    # Samples on a 2 ms grid offset by 1.3 ms from the window: the grid runs sample to sample,
+    # so a stream without stalls is resampled exactly as before the stall rule.
+    stamps = np.arange(0.0013, 1.0, 0.002)
+    recorder = _ramp_recorder(stamps)
+    expected = core.resample_forces(
+        np.interp(np.linspace(stamps[0], stamps[-1], stamps.size), stamps, 10.0 * stamps), 100)
+    np.testing.assert_array_equal(recorder.resampled(100, 0.0, 1.0), expected)
+
+
 def test_spring_wrench_gives_back_the_spring_force_through_design_section_6() -> None:
     rng = np.random.default_rng(3)
     profile = SpringProfile(anchor=np.array([0.45, 0.0, 0.3]), stiffness=40.0, d_sc=0.09,
