@@ -117,6 +117,8 @@ PROTOCOL: dict[str, Any] = {"version": 1, "checkpoints": list(CHECKPOINTS), "rer
 CODE_PATHS = ("src/harness_learning/sim", "src/harness_learning/learners",
               "src/harness_learning/scoring.py", "src/harness_learning/path.py",
               "src/harness_learning/execution.py", "src/harness_learning/joint_trajectory.py",
+              "src/harness_learning/waypoint_timing.py", "src/harness_learning/server_config.py",
+              "src/harness_learning/quoting.py",
               "src/harness_learning/board.py", "src/harness_learning/robot_config.py",
               "src/harness_learning/robot_description.py", "src/harness_learning/rotations.py",
               "src/core", "config/board.yaml", "config/robot.yaml", "config/tasks", "urdf")

@@ -51,6 +51,8 @@ class LearningServerTare(unittest.TestCase):
         self.assertTrue(client.wait_for_result(rospy.Duration(60.0)))
         result = client.get_result()
         self.assertEqual(client.get_state(), GoalStatus.SUCCEEDED, result.message)
+        rospy.loginfo(f"{server}: waypoints passed at {np.round(result.waypoint_times, 3)} s, "
+                      f"peak force {max(result.forces):.3f} N")
         return scoring.force_score(result.forces, SCORE_KIND), convert.wrench_to_array(
             result.bias)
 
