@@ -445,7 +445,9 @@ def main() -> None:
     sp.add_argument("--elite", type=int, default=0,
                     help="GA paths kept per generation; 0: learner.yaml's (below --population)")
     sp.add_argument("--seed", type=int, default=0)
-    sp.add_argument("--learner", default="")
+    sp.add_argument("--learner", default="ga",
+                    help="learner kind (default ga: a generation of --population paths, what "
+                    "the README's row measured; '': learner.yaml's)")
     sp.add_argument("--ceiling-units", type=int, default=4,
                     help="units of fixed work of each kind for the machine's ceiling")
     sp.add_argument("--json", default="", help="write the measurements to this file")
@@ -455,7 +457,9 @@ def main() -> None:
     wp.add_argument("--sim-budget", type=int, default=24)
     wp.add_argument("--budget", type=int, default=24)
     wp.add_argument("--workers", type=int, default=2)
-    wp.add_argument("--learner", default="", help="learner kind (default: learner.yaml's)")
+    wp.add_argument("--learner", default="ga",
+                    help="learner kind (default ga, what the README's row measured; '': "
+                    "learner.yaml's)")
     wp.add_argument("--warm-start-factor", type=float, default=1.0)
     wp.add_argument("--sim-seed-offset", type=int, default=100,
                     help="the nominal run of seed S learns with seed S + this (not the "

@@ -83,11 +83,12 @@ class SyntheticCell:
                             {"execute": 20.0})
 
 
-def overhead_per_trial(n_trials: int, workdir: FsPath) -> dict[str, np.ndarray]:
+def overhead_per_trial(n_trials: int, workdir: FsPath, learner: str = "") -> dict[str, np.ndarray]:
     """Own time [s] per trial by component over a synthetic run of n_trials, measured in the
-    node's own loop (LearningLoop) and marker code; the lap names are the supervisor's."""
+    node's own loop (LearningLoop) and marker code; the lap names are the supervisor's.
+    learner: its kind ("": learner.yaml's)."""
     task = load_task(ROOT / "config" / "tasks" / "spc1.yaml")
-    config = load_learner_config(ROOT / "config" / "learner.yaml", seed=0)
+    config = load_learner_config(ROOT / "config" / "learner.yaml", seed=0, kind=learner or None)
     memory = RunMemory(workdir / "run")
     learner = start_learner(memory, task, config, resume=False, budget=n_trials)
     explored: list[np.ndarray] = []
@@ -155,6 +156,7 @@ def learning_summary(run_dirs: list[FsPath]) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=240, help="synthetic trials (240: thesis)")
+    parser.add_argument("--learner", default="", help="learner kind ('': learner.yaml's)")
     parser.add_argument("--run-dir", type=FsPath, default=None,
                         help="run directory whose trial durations to compare with")
     parser.add_argument("--learning", type=FsPath, nargs="+", default=None,
@@ -167,7 +169,7 @@ def main() -> None:
     (ROOT / "runs").mkdir(exist_ok=True)
     with tempfile.TemporaryDirectory(dir=ROOT / "runs", prefix=".bench_") as tmp:
         t0 = time.perf_counter()
-        parts = overhead_per_trial(args.trials, FsPath(tmp))
+        parts = overhead_per_trial(args.trials, FsPath(tmp), args.learner)
         wall = time.perf_counter() - t0
     own = sum(parts.values())
     print(f"supervisor own time per trial over {args.trials} synthetic spc1 trials "

@@ -1,7 +1,7 @@
 # The learner of the supervisor (DESIGN "The learning loop"; thesis Algorithm 3).
 # Loaded by harness_learning.learners.load_learner_config; unknown keys are errors.
-kind: ga                     # ga (the thesis' genetic algorithm), cmaes (pycma over the mutable waypoints)
-                             # bo (trust-region Bayesian optimisation with a success model) or random (uniform in the boxes)
+kind: bo                     # bo (trust-region Bayesian optimisation with a success model; README's learner protocol),
+                             # ga (the thesis' genetic algorithm), cmaes (pycma over the mutable waypoints) or random (uniform in the boxes)
 population: 8                # paths executed per generation (thesis: 8; ga, cmaes)
 elite: 4                     # best paths kept and re-executed each generation (thesis: 4)
 step: 0.01                   # [m] largest change of one coordinate in a mutation (ga), initial sigma (cmaes)

@@ -2,7 +2,7 @@
 # `make demo` (after `make setup`): learns spc1 in the simulation, headless, with a trial budget
 # that ends within 15 minutes on the 2-core development machine, then prints where the run
 # directory, the figures and the table are.
-#   DEMO_BUDGET  trials (default 120: fifteen generations of 8; 2.5-4.5 s per trial measured)
+#   DEMO_BUDGET  trials (default 120: thirty batches of 4 of the default learner, bo; 2.5-4.5 s per trial measured)
 #   DEMO_SEED    seed of the learner and of the simulated sensor noise (default 0)
 #   DEMO_RUN_DIR run directory (default runs/demo_spc1_<date>_<time>)
 set -eo pipefail

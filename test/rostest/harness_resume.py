@@ -40,6 +40,7 @@ TASKS = ["spc1", "spc2", "tpc1", "tpc2", "epc1", "epc2"]
 def launch(run_dir: FsPath, budget: int, population: int, resume: bool, k: int):
     args = ["roslaunch", "harness_learning", "harness.launch", f"run_dir:={run_dir}",
             f"budget:={budget}", f"population:={population}", "elite:=1", "seed:=3",
+            "learner:=ga",  # the GA, whose generations of `population` the budget was sized for
             "evaluation_runs:=0",  # the evaluation runs: learn_integration_bo, test_offline_harness
             f"resume:={'true' if resume else 'false'}"]
     log = open(run_dir.parent / f"{run_dir.name}_{k}.log", "w")

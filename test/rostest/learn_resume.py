@@ -36,6 +36,7 @@ def launch(run_dir: FsPath, budget: int, population: int, resume: bool) -> subpr
     args = ["roslaunch", *([launch_file] if isinstance(launch_file, str) else launch_file),
             "task:=spc1", "seed:=2", f"run_dir:={run_dir}", f"budget:={budget}",
             f"population:={population}", "elite:=2", "report:=false",
+            "learner:=ga",  # the GA: a generation is `population` trials, what the test counts
             f"resume:={'true' if resume else 'false'}",
             *str(rospy.get_param("~extra_args", "")).split()]
     log = open(run_dir.parent / f"{run_dir.name}_{'resume' if resume else 'first'}.log", "w")

@@ -204,7 +204,7 @@ def test_saturation_stops_the_learner():
 
 def test_config_file_and_validation(tmp_path):
     config = load_learner_config("config/learner.yaml", budget=40, seed=None)
-    assert (config.kind, config.population, config.elite, config.budget) == ("ga", 8, 4, 40)
+    assert (config.kind, config.population, config.elite, config.budget) == ("bo", 8, 4, 40)
     (tmp_path / "bad.yaml").write_text("kind: ga\nelitism: 4\n")
     with pytest.raises(ValueError, match="bad.yaml: unknown key 'elitism'"):
         load_learner_config(tmp_path / "bad.yaml")
