@@ -632,9 +632,11 @@ def main() -> None:
                     help="continue the --json file (made with the same code): keep its runs and "
                          "initial paths, run only the missing ones")
     ap.add_argument("--accept-code-change", action="store_true",
-                    help="with --resume: continue a file made with other code (not the "
-                         "learners') when one stored initial path per task re-runs with the "
-                         "same path and scores; recorded in the file's sessions")
+                    help="with --resume: continue a file made with other code when one "
+                         "stored initial path per task re-runs with the same path and scores "
+                         "and, if a learner's code changed, the first trials of one stored run "
+                         "per learner re-run to the stored ones; recorded in the file's "
+                         "sessions")
     ap.add_argument("--replace", nargs="+", default=[], choices=list(LEARNERS),
                     metavar="LEARNER",
                     help="with --resume: drop these learners' stored runs (their code changed "
