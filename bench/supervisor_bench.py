@@ -83,12 +83,12 @@ class SyntheticCell:
                             {"execute": 20.0})
 
 
-def overhead_per_trial(n_trials: int, workdir: FsPath, learner: str = "") -> dict[str, np.ndarray]:
+def overhead_per_trial(n_trials: int, workdir: FsPath, kind: str = "") -> dict[str, np.ndarray]:
     """Own time [s] per trial by component over a synthetic run of n_trials, measured in the
     node's own loop (LearningLoop) and marker code; the lap names are the supervisor's.
-    learner: its kind ("": learner.yaml's)."""
+    kind: the learner's ("": learner.yaml's)."""
     task = load_task(ROOT / "config" / "tasks" / "spc1.yaml")
-    config = load_learner_config(ROOT / "config" / "learner.yaml", seed=0, kind=learner or None)
+    config = load_learner_config(ROOT / "config" / "learner.yaml", seed=0, kind=kind or None)
     memory = RunMemory(workdir / "run")
     learner = start_learner(memory, task, config, resume=False, budget=n_trials)
     explored: list[np.ndarray] = []

@@ -114,7 +114,7 @@ class LearningServer:
             targets = np.vstack([plan.joints[:1], plan.joints[plan.waypoint_indices]])
             measured = measured_waypoint_times(times, joints, targets)
             departure = measured[0]  # [s] the arm left the trajectory's start
-            passes = np.maximum(measured[1:], departure)  # a waypoint at the start: departure
+            passes = np.maximum(measured[1:], departure)  # refined passes never before it
             # The forces of the motion: from leaving the start to arriving at the last waypoint.
             forces = execution.recorder.resampled(self._config.n_r, execution.start + departure,
                                                   execution.start + passes[-1])
