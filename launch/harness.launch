@@ -48,6 +48,10 @@
   <param if="$(arg sim)" name="/sim_node/save_state_name" value="saved"/>
 
   <node pkg="harness_learning" type="harness" name="harness_supervisor" output="screen" required="true">
+    <!-- One BLAS thread: the learner's matrices are small (≤ a few hundred rows) and share the
+         cores with MuJoCo and the other nodes, where OpenBLAS's threads wait on each other (a
+         100x100 solve took 32 ms instead of 0.18 ms under load; see scripts/env.sh). -->
+    <env name="OPENBLAS_NUM_THREADS" value="$(optenv OPENBLAS_NUM_THREADS 1)"/>
     <param name="harness_config" value="$(arg harness_config)"/>
     <param name="run_dir" value="$(arg run_dir)"/>
     <param name="budget" value="$(arg budget)"/>

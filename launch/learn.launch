@@ -48,6 +48,10 @@
   <param if="$(arg sim)" name="/camera_node/timeout" value="10.0"/>
 
   <node pkg="harness_learning" type="supervisor" name="supervisor" output="screen" required="true">
+    <!-- One BLAS thread: the learner's matrices are small (≤ a few hundred rows) and share the
+         cores with MuJoCo and the other nodes, where OpenBLAS's threads wait on each other (a
+         100x100 solve took 32 ms instead of 0.18 ms under load; see scripts/env.sh). -->
+    <env name="OPENBLAS_NUM_THREADS" value="$(optenv OPENBLAS_NUM_THREADS 1)"/>
     <param name="task_file" value="$(find harness_learning)/config/tasks/$(arg task).yaml"/>
     <param name="run_dir" value="$(arg run_dir)"/>
     <param name="learner_config" value="$(arg learner_config)"/>

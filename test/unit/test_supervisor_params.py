@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from harness_learning.learners import load_learner_config
@@ -80,3 +82,23 @@ def test_launch_arguments_are_name_value_pairs():
         parse_args(["--screen"])
     with pytest.raises(SystemExit, match="port number"):
         parse_args(["task:=spc1", "-p"])
+
+
+@pytest.mark.parametrize(("launch", "node"), [("learn.launch", "supervisor"),
+                                              ("harness.launch", "harness_supervisor")])
+@pytest.mark.parametrize(("user", "expected"), [(None, "1"), ("3", "3")])
+def test_the_learner_node_runs_one_blas_thread_unless_the_user_chose(monkeypatch, launch, node,
+                                                                    user, expected):
+    """OpenBLAS threads on a shared 2-core machine made a 100x100 solve 180x slower (a bo model
+    fit took up to 3.7 s at 120 trials instead of 0.15 s: bench/supervisor_bench.py)."""
+    import roslaunch.config
+
+    if user is None:
+        monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    else:
+        monkeypatch.setenv("OPENBLAS_NUM_THREADS", user)
+    root = Path(__file__).resolve().parents[2]
+    config = roslaunch.config.load_config_default([str(root / "launch" / launch)], None,
+                                                  verbose=False)
+    env = {n.name: dict(n.env_args) for n in config.nodes}
+    assert env[node].get("OPENBLAS_NUM_THREADS") == expected
