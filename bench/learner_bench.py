@@ -54,6 +54,7 @@ import argparse
 import ast
 import hashlib
 import inspect
+import itertools
 import json
 import math
 import os
@@ -546,16 +547,26 @@ def print_table(rows: list[dict[str, Any]]) -> None:
           "re-run of the best path")
 
 
+PLOT_TOP = 3.0  # [|S| / initial |S|] top of the curves' axis: a first generation far worse
+# than the initial path would otherwise squash the rest of the panel
+
+
 def plot(runs: list[dict[str, Any]], filename: str) -> None:
+    """Best-so-far curves (median and quartiles over seeds) in a grid: a row per kind of initial
+    path, a column per task (in the order run), one colour per learner in every panel."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     names = labels(runs)
-    panels = sorted({(r["task"], r["initial"]) for r in runs})
-    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4), squeeze=False)
-    for ax, (task, initial) in zip(axes[0], panels, strict=True):
+    colours = {name: f"C{i}" for i, name in enumerate(sorted(set(names)))}
+    tasks = list(dict.fromkeys(r["task"] for r in runs))
+    initials = [i for i in INITIALS if any(r["initial"] == i for r in runs)]
+    fig, axes = plt.subplots(len(initials), len(tasks), figsize=(4 * len(tasks),
+                             3.3 * len(initials)), squeeze=False)
+    for ax, (initial, task) in zip(axes.flat, itertools.product(initials, tasks), strict=True):
+        top = 0.0
         for learner in sorted(set(names)):
             curves = [r["curve"] for r, name in zip(runs, names, strict=True)
                       if (r["task"], r["initial"], name) == (task, initial, learner)]
@@ -565,13 +576,16 @@ def plot(runs: list[dict[str, Any]], filename: str) -> None:
             c = np.array([c[:n] for c in curves])
             q1, med, q3 = np.percentile(c, [25, 50, 75], axis=0)
             x = np.arange(1, n + 1)
-            ax.plot(x, med, label=f"{learner} ({len(curves)} seeds)")
-            ax.fill_between(x, q1, q3, alpha=0.2)
+            ax.plot(x, med, color=colours[learner], label=f"{learner} ({len(curves)} seeds)")
+            ax.fill_between(x, q1, q3, color=colours[learner], alpha=0.2)
+            top = max(top, float(q3.max()))
         ax.set_yscale("log")
+        if top > PLOT_TOP:
+            ax.set_ylim(top=PLOT_TOP)
         ax.set_xlabel("trials")
         ax.set_ylabel("reported best |S| / initial |S|")
         ax.set_title(f"{task}, {initial} initial path")
-        ax.legend()
+        ax.legend(fontsize="small")
     fig.tight_layout()
     fig.savefig(filename, dpi=100)
 
