@@ -560,14 +560,15 @@ def plot(runs: list[dict[str, Any]], filename: str) -> None:
     import matplotlib.pyplot as plt
 
     names = labels(runs)
-    colours = {name: f"C{i}" for i, name in enumerate(sorted(set(names)))}
+    learners = sorted(set(names))
+    colours = {name: f"C{i}" for i, name in enumerate(learners)}
     tasks = list(dict.fromkeys(r["task"] for r in runs))
     initials = [i for i in INITIALS if any(r["initial"] == i for r in runs)]
     fig, axes = plt.subplots(len(initials), len(tasks), figsize=(4 * len(tasks),
                              3.3 * len(initials)), squeeze=False)
     for ax, (initial, task) in zip(axes.flat, itertools.product(initials, tasks), strict=True):
         top = 0.0
-        for learner in sorted(set(names)):
+        for learner in learners:
             curves = [r["curve"] for r, name in zip(runs, names, strict=True)
                       if (r["task"], r["initial"], name) == (task, initial, learner)]
             if not curves:
