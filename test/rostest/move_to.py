@@ -150,8 +150,7 @@ class MoveTo(unittest.TestCase):
         self.client.cancel_goal()
         self.assertTrue(self.client.wait_for_result(rospy.Duration(5.0)))
         self.assertEqual(self.client.get_state(), GoalStatus.PREEMPTED)
-        holds = [m for m in self.h.commands_since(t_cancel) if len(m.points) == 1]
-        self.assertEqual(len(holds), 1)
+        self.assertEqual(len(self.h.holds_since(t_cancel)), 1)
         rospy.sleep(0.3)
         q_held = self.h.current_joints()
         rospy.sleep(0.3)
