@@ -111,7 +111,9 @@ class LearningServerFaults(unittest.TestCase):
         self.assertEqual(settle, h.config.settle_time)
         self.assertGreater(float(match.group(4)), h.config.joint_tolerance)
         self.assertGreaterEqual(t_done - t_sent, duration + settle)
-        self.assertLess(t_done - t_sent, duration + settle + MARGIN)
+        # the server's clock starts with the trajectory, after the goal's tare window
+        t_start = h.trajectory_received_at(t_sent)
+        self.assertLess(t_done - t_start, duration + settle + MARGIN)
         holds = h.holds_since(t_sent)
         self.assertEqual(len(holds), 1)
 

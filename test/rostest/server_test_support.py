@@ -144,6 +144,15 @@ class ServerHarness:
         with self._lock:
             self.feedback.append((rospy.get_time(), feedback.progress, feedback.contact_force))
 
+    def trajectory_received_at(self, since: float) -> float:
+        """When [s] the first multi-point command after since [s] was received."""
+        with self._lock:
+            stamps = [stamp for stamp, msg in self.commands
+                      if stamp >= since and len(msg.points) > 1]
+        if not stamps:
+            raise AssertionError(f"no trajectory command since {since:.3f} s")
+        return stamps[0]
+
     def wait_for_trajectory(self, since: float, timeout: float = 5.0) -> JointTrajectory:
         """The first multi-point command received after since [s]."""
         deadline = rospy.get_time() + timeout
