@@ -49,7 +49,9 @@ echo "=== gtest"
 # (ideal_robot_node, single nodes: ~0.7 of a core, wall-clock limits widened for a loaded
 # machine), and every remaining test, a new one too (MuJoCo as fast as the CPU allows:
 # CPU-bound, in simulated time) at nice 10, so that the light lane's nodes get the CPU they ask
-# for first. HL_ROSTEST_LANES=1 runs all of them one after another.
+# for first. When the light lane is done it takes heavy tests too: each lane claims the next one
+# not yet claimed, harness_resume (the longest) first, so no core idles while one test ends the
+# run. HL_ROSTEST_LANES=1 runs all of them one after another.
 SOLO="learning_server_tare move_to learning_server_clock_start"
 LIGHT="board_markers camera_node contact_force learning_server_cancel learning_server_faults
   learning_server_fuzz learning_server_goals learning_server_hardening trial_bag view_robot"
@@ -65,22 +67,32 @@ rostest_lane() {  # rostest_lane NAMES [nice...]: the tests one after another
   local names="$1" name; shift
   for name in $names; do rostest_one "$name" "$@"; done
 }
+rostest_claims() {  # rostest_claims NAMES [nice...]: in order, those no other lane has claimed
+  local names="$1" name; shift
+  for name in $names; do
+    mkdir "$results/rostest/claimed/$name" 2>/dev/null && rostest_one "$name" "$@"
+  done
+}
+LONGEST="harness_resume"
 solo="" heavy="" light=""
 for t in test/rostest/*.test; do
   [ -e "$t" ] || continue
   name="$(basename "$t" .test)"
   if [[ " $(echo $SOLO) " == *" $name "* ]]; then solo+=" $name"
   elif [[ " $(echo $LIGHT) " == *" $name "* ]]; then light+=" $name"
+  elif [ "$name" = "$LONGEST" ]; then heavy="$name$heavy"
   else heavy+=" $name"; fi
 done
-mkdir -p "$results/rostest/harness_learning"  # created once here, not by two rostests at once
+# created once here, not by two rostests at once
+mkdir -p "$results/rostest/harness_learning" "$results/rostest/claimed"
 t0=$SECONDS
 rostest_lane "$solo"
 if [ "${HL_ROSTEST_LANES:-2}" = 1 ]; then
   rostest_lane "$heavy $light"
 else
-  rostest_lane "$heavy" nice -n 10 &
+  rostest_claims "$heavy" nice -n 10 &
   rostest_lane "$light"
+  rostest_claims "$heavy" nice -n 10
   wait
 fi
 echo "=== rostest took $((SECONDS - t0)) s"
