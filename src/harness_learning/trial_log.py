@@ -116,3 +116,22 @@ def evaluation_line(records: Sequence[Any]) -> str:
     first, last = means["initial"], means["result"]
     cut = None if first is None or last is None or first == 0.0 else 100.0 * (1.0 - last / first)
     return ", ".join(parts) + f": |score| lowered by {_fmt(cut, '.1f')} %"
+
+
+def stop_line(reasons: dict[str, Any]) -> str:
+    """Why learning stopped, in words: "budget of 120 trials used", "saturated: the best
+    score -91.42 changed by less than 1 % of |S| over 8 generations", "shut down"; a reason
+    this module does not know is given as key=value."""
+    parts = []
+    for key, value in reasons.items():
+        if key == "budget":
+            parts.append(f"budget of {value} trials used")
+        elif key == "saturation" and isinstance(value, dict):
+            parts.append(f"saturated: the best score {value['best']:.2f} changed by less than "
+                         f"{100.0 * value['epsilon']:g} % of |S| over {value['generations']} "
+                         f"generations")
+        elif key == "shutdown":
+            parts.append("shut down")
+        else:
+            parts.append(f"{key}={value}")
+    return "; ".join(parts) if parts else "no reason given"

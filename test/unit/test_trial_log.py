@@ -11,6 +11,7 @@ from harness_learning.trial_log import (
     best_score,
     improvement_percent,
     progress_line,
+    stop_line,
     trial_line,
 )
 
@@ -67,3 +68,13 @@ def test_best_is_the_learners_mean_else_the_best_successful_trial():
     assert best_score(None, results) == -12.0
     learned = LearnerResult(results[0].path, -15.0, 2, 1, 3)
     assert best_score(learned, results) == -15.0
+
+
+def test_stop_line_says_why_learning_stopped_in_words():
+    reasons = {"budget": 120,
+               "saturation": {"epsilon": 0.01, "generations": 8, "best": -91.42205375730524}}
+    assert stop_line(reasons) == ("budget of 120 trials used; saturated: the best score -91.42 "
+                                  "changed by less than 1 % of |S| over 8 generations")
+    assert stop_line({"shutdown": True}) == "shut down"
+    assert stop_line({"restarts": 3}) == "restarts=3"
+    assert stop_line({}) == "no reason given"

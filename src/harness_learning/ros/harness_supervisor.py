@@ -66,7 +66,7 @@ from harness_learning.ros.cells import RosCell
 from harness_learning.ros.harness_markers import harness_lines, harness_marker_array
 from harness_learning.ros.supervisor import Supervisor, build_cell
 from harness_learning.ros.supervisor_params import SupervisorParams
-from harness_learning.trial_log import TrialClock
+from harness_learning.trial_log import TrialClock, stop_line
 
 SIM_NODE = "/sim_node"
 BACK_HEIGHT = 0.1  # [m] above the clip the fingers let go, on the way back from the picture
@@ -354,7 +354,7 @@ class HarnessSupervisor:
             learning.write_report()
             self.state = self.dir.finish_sub_path(self.state, sub.name, reasons)
             self.publish_paths((sub.name,))
-            rospy.loginfo("harness: %s learned (%s)", sub.name, reasons)
+            rospy.loginfo("harness: %s learned (%s)", sub.name, stop_line(reasons))
 
     # --- the final run -----------------------------------------------------------------
 

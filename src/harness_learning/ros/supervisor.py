@@ -42,6 +42,7 @@ from harness_learning.trial_log import (
     evaluation_line,
     initial_score,
     progress_line,
+    stop_line,
     trial_line,
 )
 from harness_learning.warm_start import load_warm_start, start_warm_learner
@@ -160,7 +161,7 @@ def main() -> None:
             return
         rospy.logfatal("supervisor: %s", error)
         sys.exit(1)
-    rospy.loginfo("learning stopped: %s; run directory %s", reasons, params.run_dir)
+    rospy.loginfo("learning stopped: %s; run directory %s", stop_line(reasons), params.run_dir)
     if params.report and "shutdown" not in reasons:
         supervisor.write_report()
         rospy.loginfo("report written to %s", params.run_dir)

@@ -62,7 +62,7 @@ from harness_learning.sim.offline.learn import (
     make_pool,
 )
 from harness_learning.sim.offline.world_cell import SETTLE_TIME, WorldSpec, trial_noise_seed
-from harness_learning.trial_log import TrialClock
+from harness_learning.trial_log import TrialClock, stop_line
 
 FINAL_TRIAL_INDEX = 500_000  # final-run cable k: the noise of trial FINAL_TRIAL_INDEX + k
 PATH_SETTLE = 0.2  # [s] holding the path's last point before the release (Runner.run_task's)
@@ -170,7 +170,7 @@ class OfflineHarness:
 
                     report.write_report(self.dir.run_dir(sub.name))
                 self.state = self.dir.finish_sub_path(self.state, sub.name, reasons)
-                print(f"harness: {sub.name} learned ({reasons})", flush=True)
+                print(f"harness: {sub.name} learned ({stop_line(reasons)})", flush=True)
 
     # --- the final run -----------------------------------------------------------------
 

@@ -57,6 +57,7 @@ from harness_learning.trial_log import (
     evaluation_line,
     initial_score,
     progress_line,
+    stop_line,
     trial_line,
 )
 from harness_learning.warm_start import load_warm_start, start_warm_learner
@@ -241,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
             reasons = learning.run(pool)
     except (KeyboardInterrupt, RuntimeError, ValueError, OSError) as error:
         return ended_by(error, args.run_dir)
-    print(f"learning stopped: {reasons}; run directory {args.run_dir}", flush=True)
+    print(f"learning stopped: {stop_line(reasons)}; run directory {args.run_dir}", flush=True)
     if not args.no_report:
         from harness_learning import report
 
