@@ -63,11 +63,7 @@ rostest_one() {  # rostest_one NAME [nice...]: one rostest, log in test-results/
   echo "=== rostest $name: $([ $rc -eq 0 ] && echo passed || echo "FAILED ($rc)") in $((SECONDS - t0)) s"
   [ $rc -eq 0 ] || echo "$name" >>"$results/rostest/failed.txt"
 }
-rostest_lane() {  # rostest_lane NAMES [nice...]: the tests one after another
-  local names="$1" name; shift
-  for name in $names; do rostest_one "$name" "$@"; done
-}
-rostest_claims() {  # rostest_claims NAMES [nice...]: in order, those no other lane has claimed
+rostest_lane() {  # rostest_lane NAMES [nice...]: in order, those no other lane has claimed
   local names="$1" name; shift
   for name in $names; do
     mkdir "$results/rostest/claimed/$name" 2>/dev/null && rostest_one "$name" "$@"
@@ -90,9 +86,9 @@ rostest_lane "$solo"
 if [ "${HL_ROSTEST_LANES:-2}" = 1 ]; then
   rostest_lane "$heavy $light"
 else
-  rostest_claims "$heavy" nice -n 10 &
+  rostest_lane "$heavy" nice -n 10 &
   rostest_lane "$light"
-  rostest_claims "$heavy" nice -n 10
+  rostest_lane "$heavy" nice -n 10
   wait
 fi
 echo "=== rostest took $((SECONDS - t0)) s"

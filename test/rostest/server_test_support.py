@@ -90,9 +90,13 @@ class ServerHarness:
         with self._lock:
             return None if self.q is None else self.q.copy()
 
-    def commands_since(self, t: float) -> list[JointTrajectory]:
+    def stamped_commands_since(self, t: float) -> list[tuple[float, JointTrajectory]]:
+        """(receipt time [s], command) of the commands received at or after t [s]."""
         with self._lock:
-            return [msg for stamp, msg in self.commands if stamp >= t]
+            return [(stamp, msg) for stamp, msg in self.commands if stamp >= t]
+
+    def commands_since(self, t: float) -> list[JointTrajectory]:
+        return [msg for _, msg in self.stamped_commands_since(t)]
 
     def holds_since(self, t: float, timeout: float = 1.0) -> list[JointTrajectory]:
         """Single-point (hold) commands received since t [s].
@@ -146,9 +150,8 @@ class ServerHarness:
 
     def trajectory_received_at(self, since: float) -> float:
         """When [s] the first multi-point command after since [s] was received."""
-        with self._lock:
-            stamps = [stamp for stamp, msg in self.commands
-                      if stamp >= since and len(msg.points) > 1]
+        stamps = [stamp for stamp, msg in self.stamped_commands_since(since)
+                  if len(msg.points) > 1]
         if not stamps:
             raise AssertionError(f"no trajectory command since {since:.3f} s")
         return stamps[0]
