@@ -15,7 +15,7 @@ demo: setup
 bench: setup
 	@bash -c 'source scripts/env.sh && for b in bench/*_bench.py; do echo "== $$b"; python $$b || exit 1; done'
 
-# The whole harness in the simulation (issue 13): six sub-paths learned in order, the final run,
+# The whole harness in the simulation: six sub-paths learned in order, the final run,
 # DIR/report.md. HARNESS_RESUME=true continues a stopped one.
 HARNESS_DIR ?= runs/harness
 HARNESS_BUDGET ?= 32

@@ -28,8 +28,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from harness_learning import core
-from harness_learning.robot_config import ToolConfig, default_robot_config
-from harness_learning.robot_description import panda_kinematics
+from harness_learning.robot.config import ToolConfig, default_robot_config
+from harness_learning.robot.description import panda_kinematics
 
 # Modified (Craig) DH table of the Panda (DESIGN.md "Robot facts") and the flange offset [m, rad].
 DH_A = (0.0, 0.0, 0.0, 0.0825, -0.0825, 0.0, 0.088)

@@ -1,4 +1,7 @@
-"""Learners side by side on the simulated board (issue 14): no ROS, one world per worker.
+"""Learners side by side on the simulated board: no ROS, one world per worker.
+
+(Over 400 lines: a benchmark's protocol, its resumable store and its summary belong to one
+measurement; the code fingerprint and replay guard the stored results it prints.)
 
 For every task, initial path ("own": the task file's; "perturbed": each free waypoint moved
 by a seeded uniform offset within 60 % of its bound, redrawn until the path still inserts)
@@ -71,18 +74,18 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")
 import numpy as np
 import yaml
 
-from harness_learning import scoring
-from harness_learning.learners import (
+from harness_learning.learning import scoring
+from harness_learning.learning.learners import (
     LearnerConfig,
     TrialResult,
     load_learner_config,
     make_learner,
 )
-from harness_learning.learners.box import BoxSpace
-from harness_learning.path import Path
+from harness_learning.learning.learners.box import BoxSpace
 from harness_learning.sim import World, load_board_config
 from harness_learning.sim.offline.pool import WorkerPool
 from harness_learning.sim.runner import PACKAGE_ROOT, Runner
+from harness_learning.tasks.path import Path
 
 #: The learners compared, with the settings each is run with: every config key its learner
 #: reads but score_kind (config/learner.yaml's), budget and seed (the run's), so that the
@@ -115,13 +118,11 @@ PROTOCOL: dict[str, Any] = {"version": 1, "checkpoints": list(CHECKPOINTS), "rer
 #: What a trial's outcome depends on, relative to the package root (directories: every file
 #: under them): the simulator, the learners, the score, the path and execution code the
 #: simulator runs, the C++ core, the board, robot and task files, the URDF template.
-CODE_PATHS = ("src/harness_learning/sim", "src/harness_learning/learners",
-              "src/harness_learning/scoring.py", "src/harness_learning/path.py",
-              "src/harness_learning/execution.py", "src/harness_learning/joint_trajectory.py",
-              "src/harness_learning/waypoint_timing.py", "src/harness_learning/server_config.py",
-              "src/harness_learning/quoting.py",
-              "src/harness_learning/board.py", "src/harness_learning/robot_config.py",
-              "src/harness_learning/robot_description.py", "src/harness_learning/rotations.py",
+CODE_PATHS = ("src/harness_learning/sim", "src/harness_learning/learning/learners",
+              "src/harness_learning/learning/scoring.py", "src/harness_learning/tasks/path.py",
+              "src/harness_learning/execution", "src/harness_learning/common",
+              "src/harness_learning/board/layout.py", "src/harness_learning/robot/config.py",
+              "src/harness_learning/robot/description.py",
               "src/core", "config/board.yaml", "config/robot.yaml", "config/tasks", "urdf")
 #: Under CODE_PATHS but no part of a trial: the offline learning loop and the worker pool.
 CODE_EXCLUDED = ("src/harness_learning/sim/offline",)
@@ -428,7 +429,7 @@ def replay_mismatch(stored: Sequence[Mapping[str, Any]],
 
 def learner_changed(changed: Sequence[str]) -> bool:
     """Whether any of the `changed` files is a learner's code."""
-    return any(k.startswith("src/harness_learning/learners/") for k in changed)
+    return any(k.startswith("src/harness_learning/learning/learners/") for k in changed)
 
 
 def learner_replay_jobs(runs: Sequence[Mapping[str, Any]], starts: Sequence[Mapping[str, Any]],

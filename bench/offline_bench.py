@@ -1,4 +1,7 @@
-"""Offline learning (issue 15): wall time per generation for 1 and 2 workers, and warm/cold.
+"""Offline learning: wall time per generation for 1 and 2 workers, and warm/cold.
+
+(Over 400 lines: three measurements — speed, the parallel ceiling, warm against cold —
+that share the pool set-up and the timing of one run.)
 
 speed: the same learner (same seed: the same candidates) learns the same task for
 ``--generations`` generations once with 1 worker and once with 2 (harness_learning.sim.offline:
@@ -55,10 +58,10 @@ from typing import Any
 
 import numpy as np
 
-from harness_learning.learners import TrialResult, load_learner_config
-from harness_learning.learning_loop import LearningLoop, start_learner, trial_result
-from harness_learning.memory import RunMemory
-from harness_learning.path import Path, load_task
+from harness_learning.learning.learners import TrialResult, load_learner_config
+from harness_learning.learning.loop import LearningLoop, start_learner, trial_result
+from harness_learning.learning.memory import RunMemory
+from harness_learning.learning.warm_start import load_warm_start
 from harness_learning.sim.offline import learn
 from harness_learning.sim.offline.board_overrides import PERTURBED_BOARD
 from harness_learning.sim.offline.pool import WorkerPool
@@ -69,7 +72,7 @@ from harness_learning.sim.offline.world_cell import (
     setup_worker,
     world_trial,
 )
-from harness_learning.warm_start import load_warm_start
+from harness_learning.tasks.path import Path, load_task
 
 CONFIG = learn.CONFIG
 WORKER_LAPS = ("execute", "picture", "restore")  # world_trial's laps, in the worker

@@ -18,10 +18,10 @@ import time
 
 import numpy as np
 
-from harness_learning import scene
-from harness_learning.robot_config import default_robot_config
-from harness_learning.robot_description import panda_kinematics, urdf_xml
-from harness_learning.transit import make_planner
+from harness_learning.board import scene
+from harness_learning.robot.config import default_robot_config
+from harness_learning.robot.description import panda_kinematics, urdf_xml
+from harness_learning.robot.transit import make_planner
 
 
 def dense_clearance(model, path: np.ndarray, step: float = 0.002) -> float:

@@ -22,17 +22,12 @@ from pathlib import Path
 import numpy as np
 
 from harness_learning import core
-from harness_learning.execution import (
-    ForceRecorder,
-    PathRequest,
-    interpolate_joints,
-    measured_waypoint_times,
-    plan_path,
-    tare_bias,
-    validate_path,
-)
-from harness_learning.robot_config import default_robot_config
-from harness_learning.robot_description import urdf_xml
+from harness_learning.execution.force_recording import ForceRecorder, tare_bias
+from harness_learning.execution.planning import interpolate_joints, plan_path
+from harness_learning.execution.validation import PathRequest, validate_path
+from harness_learning.execution.waypoint_timing import measured_waypoint_times
+from harness_learning.robot.config import default_robot_config
+from harness_learning.robot.description import urdf_xml
 from harness_learning.ros import convert
 
 ROOT = Path(__file__).resolve().parents[1]

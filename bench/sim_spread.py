@@ -6,7 +6,7 @@ uniformly random point of its box (seeded) are executed from the task's start st
 MuJoCo world (harness_learning.sim.Runner, no ROS). A path fails when the force limit stops it
 or its bundle is not in the task's clip afterwards (a second sub-path: or no longer in clip1).
 Prints per task the |score| range among the successful paths, their spread max/min and the
-failures; issue 12 asks for a spread >= 2 and at least one failure over 20 paths.
+failures; the board must give a spread >= 2 and at least one failure over 20 paths.
 
     python bench/sim_spread.py [--tasks spc1,spc2] [--paths 20] [--seed 0] [--json out.json]
                                [--robot robot.yaml]
@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from harness_learning import core
-from harness_learning.robot_config import load_robot_config
+from harness_learning.robot.config import load_robot_config
 from harness_learning.sim import World, load_board_config
 from harness_learning.sim.runner import PACKAGE_ROOT, TASK_ORDER, Runner
 

@@ -3,7 +3,7 @@
 The supervisor's own work in one trial — ``ask``, scoring the forces, appending the trial to
 trials.jsonl (fsync), ``tell``, replacing checkpoint.json and best_path.yaml atomically,
 building and serialising the /harness/paths markers — is timed here with the node's own code
-(harness_learning.learning_loop / trial_log / ros.path_markers) over a whole run of ``--trials``
+(harness_learning.learning.loop / trial_log / ros.path_markers) over a whole run of ``--trials``
 synthetic trials on the spc1 task (the state and the markers grow with the run, so late
 trials cost more than early ones). The trial duration it is compared with comes from a real
 run directory (``--run-dir``, default: the newest under runs/ with trials): the wall time of
@@ -29,13 +29,13 @@ from pathlib import Path as FsPath
 
 import numpy as np
 
-from harness_learning import scoring
-from harness_learning.learners import load_learner_config
-from harness_learning.learning_loop import LearningLoop, Trial, TrialOutcome, start_learner
-from harness_learning.memory import RunMemory
-from harness_learning.path import load_task
+from harness_learning.learning import scoring
+from harness_learning.learning.learners import load_learner_config
+from harness_learning.learning.loop import LearningLoop, Trial, TrialOutcome, start_learner
+from harness_learning.learning.memory import RunMemory
+from harness_learning.learning.trial_log import TrialClock
 from harness_learning.ros.path_markers import paths_marker_array
-from harness_learning.trial_log import TrialClock
+from harness_learning.tasks.path import load_task
 
 ROOT = FsPath(__file__).resolve().parents[1]
 WAITS = ("execute", "picture", "restore")  # laps spent waiting on other nodes
@@ -66,7 +66,7 @@ def synthetic_forces(rng: np.random.Generator, n_r: int = 1000) -> np.ndarray:
 
 
 class SyntheticCell:
-    """A cell (harness_learning.learning_loop.Cell) that returns synthetic spc1 forces at once;
+    """A cell (harness_learning.learning.loop.Cell) that returns synthetic spc1 forces at once;
     80 % of the trials insert."""
 
     def __init__(self, seed: int = 0) -> None:
@@ -122,8 +122,8 @@ def _best_repeated(trials) -> tuple[float, int] | None:
 
 def learning_summary(run_dirs: list[FsPath]) -> None:
     """Per run: initial score, best mean score, |score| reduction [%]; then the median."""
-    from harness_learning.learners import from_state
-    from harness_learning.memory import RunMemory
+    from harness_learning.learning.learners import from_state
+    from harness_learning.learning.memory import RunMemory
 
     reductions = []
     for run_dir in run_dirs:

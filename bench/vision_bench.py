@@ -22,7 +22,12 @@ import time
 import cv2
 import numpy as np
 
-from harness_learning.vision import THRESHOLD_TOLERANCE, Binarizer, binarize, binarize_numpy
+from harness_learning.vision.clip_check import (
+    THRESHOLD_TOLERANCE,
+    Binarizer,
+    binarize,
+    binarize_numpy,
+)
 
 SIZES = ((640, 480), (1920, 1080))  # [px] width × height
 TARGETS_MS = {(640, 480): 5.0, (1920, 1080): 25.0}

@@ -1,5 +1,5 @@
 # Board realignment with the ArUco marker (thesis 5.1.5, DESIGN §11): read by
-# harness_learning.alignment_config.load_alignment_config for nodes/alignment_node.
+# harness_learning.alignment.config.load_alignment_config for nodes/alignment_node.
 # Units: metres [m], seconds [s], pixels [px]; quaternions (x, y, z, w); frame panda_link0.
 
 marker:                       # must match the marker on the board (config/board.yaml)
@@ -31,5 +31,5 @@ capture:
 
 realign:
   planar: true                # the board slides on the table: x, y and yaw only (see
-                              # harness_learning.realignment.board_shift); false: full 6-D
+                              # harness_learning.alignment.realignment.board_shift); false: full 6-D
   max_shift: 0.10             # [m] a larger marker displacement is refused as implausible

@@ -1,4 +1,4 @@
-# Camera node (thesis 4.2.1, 5.1.4; DESIGN.md §1–5). Loaded by harness_learning.vision
+# Camera node (thesis 4.2.1, 5.1.4; DESIGN.md §1–5). Loaded by harness_learning.vision.clip_check
 # .load_camera_config and, as private parameters, by camera_node (launch/camera.launch).
 threshold: 15          # T of DESIGN §4 [grey levels, 0..255]: a pixel is "changed" where the
                        # blurred difference image R_F exceeds it

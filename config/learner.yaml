@@ -1,5 +1,5 @@
 # The learner of the supervisor (DESIGN "The learning loop"; thesis Algorithm 3).
-# Loaded by harness_learning.learners.load_learner_config; unknown keys are errors.
+# Loaded by harness_learning.learning.learners.load_learner_config; unknown keys are errors.
 kind: bo                     # bo (trust-region Bayesian optimisation with a success model; README's learner protocol),
                              # ga (the thesis' genetic algorithm), cmaes (pycma over the mutable waypoints) or random (uniform in the boxes)
 population: 8                # paths executed per generation (thesis: 8; ga, cmaes)

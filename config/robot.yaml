@@ -48,7 +48,7 @@ server:
     enabled: true              # false: no tare, the raw wrench is used (bias reported as 0)
     window: 0.2                # [s] wrench samples averaged into the bias
 
-planner:                       # collision-free transit moves (MoveTo, harness_learning.transit)
+planner:                       # collision-free transit moves (MoveTo, harness_learning.robot.transit)
   margin: 0.005                # [m] clearance kept between the arm's capsules and every scene box, at all times
   tolerance: 0.002             # [m] extra clearance each checked state needs (sets the check step)
   time_limit: 1.0              # [s] planning time limit

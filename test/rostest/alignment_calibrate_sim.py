@@ -12,7 +12,7 @@ import rostest
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger, TriggerResponse
 
-from harness_learning.board import load_board
+from harness_learning.board.layout import load_board
 
 
 class AlignmentCalibrateSimTest(unittest.TestCase):

@@ -23,12 +23,12 @@ from harness_learning.srv import SetBoardPose
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from harness_learning import path as hl_path
-from harness_learning.realignment import AlignmentRecord
+from harness_learning.alignment.realignment import AlignmentRecord
+from harness_learning.common.rotations import rotation_z
 from harness_learning.ros import convert
-from harness_learning.rotations import rotation_z
 from harness_learning.sim import load_board_config
 from harness_learning.sim.model import board_centre, clip_top
+from harness_learning.tasks import path as hl_path
 
 SHIFT = (0.020, -0.015, math.radians(5.0))  # [m, m, rad] board motion
 UP = np.array([0.0, 0.0, 1.0])

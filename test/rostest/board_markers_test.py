@@ -12,10 +12,10 @@ import rostest
 import tf2_ros
 from visualization_msgs.msg import MarkerArray
 
-from harness_learning.board import load_board
+from harness_learning.board.layout import load_board
+from harness_learning.board.scene import clip_box
 from harness_learning.ros.board_markers import nominal_marker_pose
 from harness_learning.ros.convert import matrix_to_transform
-from harness_learning.scene import clip_box
 
 
 def pose_of(m) -> np.ndarray:

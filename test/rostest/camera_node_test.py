@@ -17,7 +17,7 @@ from cv_bridge import CvBridge
 from harness_learning.srv import GetMask
 from sensor_msgs.msg import Image
 
-from harness_learning.vision import binarize
+from harness_learning.vision.clip_check import binarize
 
 RATE = 20.0  # [Hz] of the test camera
 TIMEOUT = 1.0  # [s] the node's timeout parameter in camera_node.test

@@ -29,8 +29,9 @@ import rospy
 import rostest
 from visualization_msgs.msg import Marker, MarkerArray
 
-from harness_learning import harness
-from harness_learning.memory import RunMemory
+from harness_learning.harness import directory as harness_dir
+from harness_learning.harness import plan as harness_plan
+from harness_learning.learning.memory import RunMemory
 from harness_learning.ros import harness_markers as hm
 
 WAIT = 900.0  # [s] wall time for one launch to reach its goal (a loaded 2-core machine)
@@ -136,14 +137,14 @@ class HarnessResumeTest(unittest.TestCase):
             self.assertEqual(after, mid[t], f"{t}: trials after the learning phase")
             records = RunMemory(run_dir / t).read_trials()
             self.assertEqual([r.trial for r in records], list(range(budget)), t)
-        state = json.loads((run_dir / harness.STATE_FILE).read_text())
+        state = json.loads((run_dir / harness_dir.STATE_FILE).read_text())
         self.assertEqual(sorted(state["finished"]), sorted(TASKS))
         self.assertEqual(state["final"], "done")
         done = [json.loads(x) for x in lines(final)]
         self.assertEqual(lines(final)[:len(final_before)], final_before)
         self.assertEqual([d["cable"] for d in done], ["spc", "tpc", "epc"])
-        plan = harness.load_plan(harness_config())
-        hd = harness.HarnessDir(run_dir, plan)
+        plan = harness_plan.load_plan(harness_config())
+        hd = harness_dir.HarnessDir(run_dir, plan)
         for d, cable in zip(done, plan.cables, strict=True):
             self.assertTrue(d["success"], d["message"])
             self.assertEqual(d["path"], hd.cable_path(cable).positions.tolist())

@@ -29,7 +29,8 @@ import rostest
 from rospy import AnyMsg
 from std_srvs.srv import Trigger
 
-from harness_learning import harness, harness_start
+from harness_learning.harness import directory as harness_dir
+from harness_learning.harness import start as harness_start
 from harness_learning.ros import path_markers
 from harness_learning.ros.harness_supervisor import HarnessSupervisor
 from harness_learning.ros.supervisor_params import SupervisorParams
@@ -113,7 +114,7 @@ class HarnessRobotStartTest(unittest.TestCase):
         self.assertEqual(node.world, harness_start.at_start("tpc2"))
 
     def test_rviz_shows_the_harness_paths(self):
-        self.node.state = harness.HarnessState({"spc1": {"reasons": {}, "trials": 0,
+        self.node.state = harness_dir.HarnessState({"spc1": {"reasons": {}, "trials": 0,
                                                          "time": 0.0}})
         self.node.publish_paths()  # spc1 learned (its initial path here), none dimmed
         read, write = os.pipe()

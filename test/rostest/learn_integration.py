@@ -23,9 +23,9 @@ import rospy
 import rostest
 from visualization_msgs.msg import Marker, MarkerArray
 
-from harness_learning import scoring
-from harness_learning.learners import from_state
-from harness_learning.path import load_task
+from harness_learning.learning import scoring
+from harness_learning.learning.learners import from_state
+from harness_learning.tasks.path import load_task
 
 WAIT = 380.0  # [s] wall time for the whole run
 FIELDS = {"trial", "generation", "score_kind", "wall_time", "path", "success", "insertion",

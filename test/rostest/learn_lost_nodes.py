@@ -33,8 +33,8 @@ import rospy
 import rostest
 from harness_learning.msg import ExecutePathActionFeedback
 
-from harness_learning import scoring
-from harness_learning.path import load_task
+from harness_learning.learning import scoring
+from harness_learning.tasks.path import load_task
 
 WAIT = 300.0  # [s] wall time for the launch to get to the kill, and then to its end
 

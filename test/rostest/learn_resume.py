@@ -24,8 +24,8 @@ import rospy
 import rostest
 from harness_learning.msg import ExecutePathActionFeedback
 
-from harness_learning.learners import from_state
-from harness_learning.memory import RunMemory
+from harness_learning.learning.learners import from_state
+from harness_learning.learning.memory import RunMemory
 
 WAIT = 200.0  # [s] wall time for one launch to reach its goal
 

@@ -31,8 +31,8 @@ from sensor_msgs.msg import JointState
 from server_test_support import PATH_A, goal
 from trajectory_msgs.msg import JointTrajectory
 
-from harness_learning.execution import ServerConfig
-from harness_learning.joint_trajectory import TrajectoryFollower
+from harness_learning.execution.server_config import ServerConfig
+from harness_learning.execution.trajectory_follower import TrajectoryFollower
 from harness_learning.ros import convert
 from harness_learning.ros.arm_channel import CLOCK_START_TIMEOUT
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Fuzzing the learning server (issue 16): >= 200 ExecutePath and MoveTo goals, each a random
+"""Fuzzing the learning server: >= 200 ExecutePath and MoveTo goals, each a random
 mixture of malformed fields (non-finite, huge, tiny or denormal numbers, bad quaternions,
 tf1-style, empty, long and odd frame names, too few or too many waypoints), sent with a plain
 actionlib client to the server driving ideal_robot_node. Every goal gets an answer (0 hangs),

@@ -11,8 +11,8 @@ from actionlib_msgs.msg import GoalStatus
 from server_test_support import DOWN, PATH_A, PATH_B, ServerHarness, goal
 
 from harness_learning import core
+from harness_learning.common.rotations import matrix_to_quaternion
 from harness_learning.ros import convert
-from harness_learning.rotations import matrix_to_quaternion
 
 
 class LearningServerGoals(unittest.TestCase):

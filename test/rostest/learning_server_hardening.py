@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""learning_server against ideal_robot_node, issue 16: tiny speeds, NaN joint states and
+"""learning_server against ideal_robot_node: tiny speeds, NaN joint states and
 wrenches, a far first point, tf1-style frames, long names; and the result's measured
 waypoint times and tare bias."""
 

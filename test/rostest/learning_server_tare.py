@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""The tare against a drifting F/T bias (issue 16): ideal_robot_node's bias_drift on, the
-same path from the same start scored (chapter-6 score, harness_learning.scoring) by a tared
+"""The tare against a drifting F/T bias: ideal_robot_node's bias_drift on, the
+same path from the same start scored (chapter-6 score, harness_learning.learning.scoring) by a tared
 learning server and by an untared one. With the tare the score under drift stays within 2 %
 of its drift-free score; without it, it does not."""
 
@@ -14,7 +14,7 @@ from actionlib_msgs.msg import GoalStatus
 from harness_learning.msg import ExecutePathAction, MoveToAction, MoveToGoal
 from server_test_support import ServerHarness, goal
 
-from harness_learning import scoring
+from harness_learning.learning import scoring
 from harness_learning.ros import convert
 
 SCORE_KIND = "peak_mean_variance"  # the chapter-6 score (config/learner.yaml)

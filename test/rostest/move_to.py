@@ -16,11 +16,11 @@ from harness_learning.msg import MoveToAction, MoveToGoal
 from server_test_support import ServerHarness
 from visualization_msgs.msg import Marker, MarkerArray
 
-from harness_learning import scene
-from harness_learning.execution import interpolate_joints
+from harness_learning.board import scene
+from harness_learning.common.rotations import pose_matrix
+from harness_learning.execution.planning import interpolate_joints
+from harness_learning.robot.transit import TransitConfig, make_planner
 from harness_learning.ros import convert
-from harness_learning.rotations import pose_matrix
-from harness_learning.transit import TransitConfig, make_planner
 
 
 class MoveTo(unittest.TestCase):

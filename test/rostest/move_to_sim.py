@@ -17,12 +17,12 @@ from harness_learning.msg import ExecutePathAction, ExecutePathGoal, MoveToActio
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from harness_learning import scene
-from harness_learning.path import load_task
-from harness_learning.robot_config import DEFAULT_ROBOT_YAML
+from harness_learning.board import scene
+from harness_learning.robot.config import DEFAULT_ROBOT_YAML
+from harness_learning.robot.transit import TransitConfig
 from harness_learning.ros import convert
 from harness_learning.sim import World
-from harness_learning.transit import TransitConfig
+from harness_learning.tasks.path import load_task
 
 LIFT = 0.06  # [m] out of the clip before the picture transit
 APPROACH = 0.05  # [m] above the start of spc1
@@ -90,7 +90,7 @@ class MoveToSim(unittest.TestCase):
         return checked
 
     def tcp(self, q: np.ndarray) -> np.ndarray:
-        from harness_learning.robot_description import panda_kinematics
+        from harness_learning.robot.description import panda_kinematics
 
         if not hasattr(self, "_kin"):
             self._kin = panda_kinematics()

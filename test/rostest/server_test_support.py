@@ -19,8 +19,9 @@ from std_srvs.srv import SetBool
 from trajectory_msgs.msg import JointTrajectory
 
 from harness_learning import core
-from harness_learning.execution import PathRequest, ServerConfig
-from harness_learning.ideal_robot_model import FAULTS
+from harness_learning.execution.server_config import ServerConfig
+from harness_learning.execution.validation import PathRequest
+from harness_learning.robot.ideal_model import FAULTS
 from harness_learning.ros import convert
 
 DOWN = np.array([1.0, 0.0, 0.0, 0.0])  # TCP orientation x, y, z, w: fingers pointing down

@@ -24,10 +24,10 @@ from sensor_msgs.msg import CameraInfo, JointState
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from harness_learning import path as hl_path
-from harness_learning import vision
-from harness_learning.robot_config import DEFAULT_ROBOT_YAML
+from harness_learning.robot.config import DEFAULT_ROBOT_YAML
 from harness_learning.ros import convert
+from harness_learning.tasks import path as hl_path
+from harness_learning.vision import clip_check
 
 LIFT = 0.05  # [m] rise above the end before the picture move (the supervisor's default)
 MOVE_SPEED = 0.2  # [m/s] of the picture moves
@@ -61,7 +61,7 @@ class SimLaunch(unittest.TestCase):
     def setUpClass(cls) -> None:
         rospy.init_node("sim_test")
         cls.task = hl_path.load_task(DEFAULT_ROBOT_YAML.parent / "tasks" / "spc1.yaml")
-        cls.camera = vision.load_camera_config()
+        cls.camera = clip_check.load_camera_config()
         cls.clock = Stamps("/clock", Clock, clock=True)
         cls.joints = Stamps("/joint_states", JointState)
         cls.wrench = Stamps("/ft_sensor/wrench", WrenchStamped)
@@ -106,8 +106,9 @@ class SimLaunch(unittest.TestCase):
         return np.frombuffer(m.data, np.uint8).reshape(m.height, m.step)[:, :m.width].copy()
 
     def inserted(self, mask: np.ndarray, clip: str) -> bool:
-        return vision.insertion_detected(mask, self.camera.roi(clip), self.camera.opening_kernel,
-                                         self.camera.min_blob_area).inserted
+        return clip_check.insertion_detected(mask, self.camera.roi(clip),
+                                             self.camera.opening_kernel,
+                                             self.camera.min_blob_area).inserted
 
     def reset_and_cables(self, state: str = "") -> np.ndarray:
         """~reset (to `state` through ~reset_state, or the task's start); the cables' points

@@ -8,7 +8,7 @@ import rospy
 import rostest
 import tf2_ros
 
-from harness_learning.robot_description import panda_kinematics, urdf_xml
+from harness_learning.robot.description import panda_kinematics, urdf_xml
 from harness_learning.ros import convert
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])  # the launch's default [rad]

@@ -9,7 +9,7 @@ import dataclasses
 
 import numpy as np
 
-from harness_learning.robot_config import default_robot_config
+from harness_learning.robot.config import default_robot_config
 from harness_learning.sim import World
 
 IK_TIME_LIMIT = 0.1  # [s] the tests' IK budget: a loaded CI machine must not fail a plan

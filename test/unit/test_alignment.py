@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from harness_learning.alignment import (
+from harness_learning.alignment.marker import (
     MarkerConfig,
     MarkerNotFoundError,
     average_poses,

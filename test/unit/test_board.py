@@ -1,4 +1,4 @@
-"""harness_learning.board: the board's types and loader, outside the simulator."""
+"""harness_learning.board.layout: the board's types and loader, outside the simulator."""
 
 import copy
 import subprocess
@@ -7,7 +7,12 @@ import sys
 import pytest
 import yaml
 
-from harness_learning.board import Board, BoardConfigError, board_from_dict, default_board_yaml
+from harness_learning.board.layout import (
+    Board,
+    BoardConfigError,
+    board_from_dict,
+    default_board_yaml,
+)
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +31,7 @@ def test_the_package_board_loads_with_its_cables_and_clips(raw: dict) -> None:
 
 
 def test_board_and_scene_do_not_import_the_simulator() -> None:
-    code = ("import sys, harness_learning.board, harness_learning.scene; "
+    code = ("import sys, harness_learning.board.layout, harness_learning.board.scene; "
             "sys.exit(any(m.startswith(('harness_learning.sim', 'mujoco', 'rospy')) "
             "for m in sys.modules))")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0

@@ -4,11 +4,11 @@ placed by, checked against the marker the real simulated top camera sees."""
 import numpy as np
 import pytest
 
-from harness_learning.alignment import detect_marker
-from harness_learning.alignment_config import load_alignment_config
-from harness_learning.board import load_board
+from harness_learning.alignment.config import load_alignment_config
+from harness_learning.alignment.marker import detect_marker
+from harness_learning.board.layout import load_board
+from harness_learning.board.scene import clip_box, connector_box
 from harness_learning.ros import board_markers as bm
-from harness_learning.scene import clip_box, connector_box
 
 BOARD = load_board()
 

@@ -9,10 +9,10 @@ from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from harness_learning import msg as hl_msg
-from harness_learning import path as hp
-from harness_learning.execution import PathRequest
+from harness_learning.common.rotations import quaternion_multiply
+from harness_learning.execution.validation import PathRequest
 from harness_learning.ros import convert
-from harness_learning.rotations import quaternion_multiply
+from harness_learning.tasks import path as hp
 
 TASK = {
     "name": "spc1", "cable": "spc", "clip": "clip1", "frame": "panda_link0",

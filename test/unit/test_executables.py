@@ -1,5 +1,5 @@
 """Every executable of the package resolves to exactly one file through rosrun and roslaunch,
-and nothing in the repository makes a `find -L` from its root loop (issue 17).
+and nothing in the repository makes a `find -L` from its root loop.
 
 Runs in the package environment (scripts/env.sh): the devel space of $HL_WS.
 """

@@ -7,19 +7,13 @@ import pytest
 import yaml
 
 from harness_learning import core
-from harness_learning.execution import (
-    ForceRecorder,
-    GoalError,
-    PathRequest,
-    ServerConfig,
-    interpolate_joints,
-    joint_error,
-    matrix_to_quaternion,
-    plan_path,
-    validate_path,
-)
-from harness_learning.ideal_robot_model import IdealRobotConfig, SpringProfile, TrajectoryFollower
-from harness_learning.robot_config import RobotConfig
+from harness_learning.common.rotations import matrix_to_quaternion
+from harness_learning.execution.force_recording import ForceRecorder
+from harness_learning.execution.planning import interpolate_joints, joint_error, plan_path
+from harness_learning.execution.server_config import ServerConfig
+from harness_learning.execution.validation import GoalError, PathRequest, validate_path
+from harness_learning.robot.config import RobotConfig
+from harness_learning.robot.ideal_model import IdealRobotConfig, SpringProfile, TrajectoryFollower
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 ROBOT_YAML = yaml.safe_load((CONFIG / "robot.yaml").read_text())
@@ -229,7 +223,7 @@ def test_follower_follows_in_time_and_starts_from_where_it_was() -> None:
 
 @pytest.fixture(scope="module")
 def kinematics():
-    from harness_learning.robot_description import urdf_xml
+    from harness_learning.robot.description import urdf_xml
 
     return core.PandaKinematics(urdf_xml(), CFG.base_frame, CFG.tip_frame)
 

@@ -8,27 +8,28 @@ import pytest
 import yaml
 
 from harness_learning import core
-from harness_learning.execution import (
+from harness_learning.common.quoting import quote
+from harness_learning.execution.force_recording import ForceRecorder, tare_bias
+from harness_learning.execution.planning import (
     MIN_JOINT_MOTION,
-    ForceRecorder,
-    GoalError,
-    PathRequest,
     Plan,
-    ServerConfig,
     check_motion,
     check_plan,
     check_start,
-    measured_waypoint_times,
-    nonfinite_component,
     plan_path,
-    quote,
-    tare_bias,
-    tf2_frame,
     usable_joints,
+)
+from harness_learning.execution.server_config import ServerConfig
+from harness_learning.execution.validation import (
+    GoalError,
+    PathRequest,
+    nonfinite_component,
+    tf2_frame,
     validate_path,
 )
-from harness_learning.ideal_robot_model import BiasDrift, IdealRobotConfig
-from harness_learning.robot_config import RobotConfig
+from harness_learning.execution.waypoint_timing import measured_waypoint_times
+from harness_learning.robot.config import RobotConfig
+from harness_learning.robot.ideal_model import BiasDrift, IdealRobotConfig
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 ROBOT_YAML = yaml.safe_load((CONFIG / "robot.yaml").read_text())
@@ -45,7 +46,7 @@ def request(positions=GOOD, speed=0.1, frame="panda_link0") -> PathRequest:
 
 @pytest.fixture(scope="module")
 def kinematics():
-    from harness_learning.robot_description import urdf_xml
+    from harness_learning.robot.description import urdf_xml
 
     return core.PandaKinematics(urdf_xml(), CFG.base_frame, CFG.tip_frame)
 
@@ -80,7 +81,7 @@ def test_a_plan_over_max_duration_or_not_finite_is_refused(kinematics) -> None:
 
 def tcp_pose(kinematics, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(3,) [m] TCP position and (4,) x, y, z, w orientation in panda_link0 at q (7,) [rad]."""
-    from harness_learning.rotations import matrix_to_quaternion
+    from harness_learning.common.rotations import matrix_to_quaternion
 
     pose = np.asarray(kinematics.forward(q))
     return pose[:3, 3].copy(), np.asarray(matrix_to_quaternion(pose[:3, :3]))
@@ -128,7 +129,7 @@ def test_a_one_millimetre_move_and_a_turn_in_place_are_planned(kinematics, offse
                      CFG.cartesian_step, CFG.max_duration)
     motion = float(np.max(np.linalg.norm(plan.joints - plan.joints[0], axis=1)))
     assert motion > 2.0 * MIN_JOINT_MOTION and plan.duration == pytest.approx(0.1)
-    from harness_learning.rotations import quaternion_from_axis_angle, quaternion_multiply
+    from harness_learning.common.rotations import quaternion_from_axis_angle, quaternion_multiply
 
     _, quat = tcp_pose(kinematics, READY)
     turned = quaternion_multiply(quaternion_from_axis_angle((0.0, 0.0, 1.0), 0.05), quat)

@@ -18,8 +18,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness_learning.arm_state import goal_since
-from harness_learning.execution import GoalError, fresh_start_state
+from harness_learning.execution.arm_state import goal_since
+from harness_learning.execution.planning import fresh_start_state
+from harness_learning.execution.validation import GoalError
 
 TIMEOUT = 0.2  # [s] robot.yaml server.joint_state_timeout
 

@@ -10,8 +10,9 @@ import pytest
 import yaml
 from visualization_msgs.msg import Marker
 
-from harness_learning import harness
-from harness_learning.memory import RunMemory
+from harness_learning.harness import directory as harness_dir
+from harness_learning.harness import plan as harness_plan
+from harness_learning.learning.memory import RunMemory
 from harness_learning.ros import harness_markers as hm
 from harness_learning.ros import path_markers
 
@@ -24,11 +25,11 @@ def by_key(array) -> dict[tuple[str, int], Marker]:
     return {(m.ns, m.id): m for m in array.markers if m.action == Marker.ADD}
 
 
-def learned_dir(tmp_path: FsPath, plan: harness.HarnessPlan, names: list[str]
-                ) -> tuple[harness.HarnessDir, harness.HarnessState]:
+def learned_dir(tmp_path: FsPath, plan: harness_plan.HarnessPlan, names: list[str]
+                ) -> tuple[harness_dir.HarnessDir, harness_dir.HarnessState]:
     """A harness directory whose sub-paths `names` are finished, each with a best path whose
     first mutable point is moved 1 mm in x (RunMemory.save_best, as the learning writes it)."""
-    hdir = harness.HarnessDir(tmp_path / "run", plan)
+    hdir = harness_dir.HarnessDir(tmp_path / "run", plan)
     state = hdir.begin(False)
     for sub in plan.sub_paths:
         if sub.name not in names:
@@ -38,14 +39,14 @@ def learned_dir(tmp_path: FsPath, plan: harness.HarnessPlan, names: list[str]
         moved = path.moved(k, path.positions[k] + np.array([0.001, 0.0, 0.0]))
         hdir.run_dir(sub.name).mkdir(parents=True)
         RunMemory(hdir.run_dir(sub.name)).save_best(sub.task, moved)
-        state = harness.HarnessState({**state.finished, sub.name: {"reasons": {}, "trials": 1,
+        state = harness_dir.HarnessState({**state.finished, sub.name: {"reasons": {}, "trials": 1,
                                                                    "time": 0.0}})
     return hdir, state
 
 
 def test_every_sub_path_has_its_initial_path_and_a_label_the_learned_only_once_learned(
         tmp_path):
-    plan = harness.load_plan(CONFIG)
+    plan = harness_plan.load_plan(CONFIG)
     hdir, state = learned_dir(tmp_path, plan, ["spc1", "spc2"])
     array = hm.harness_marker_array(hm.harness_lines(plan, hdir, state, "tpc1"), ["tpc1"])
     assert array.markers[0].action == Marker.DELETEALL
@@ -76,7 +77,7 @@ def test_every_sub_path_has_its_initial_path_and_a_label_the_learned_only_once_l
 
 
 def test_the_current_sub_path_is_highlighted_the_others_dimmed(tmp_path):
-    plan = harness.load_plan(CONFIG)
+    plan = harness_plan.load_plan(CONFIG)
     hdir, state = learned_dir(tmp_path, plan, ["spc1", "spc2"])
     markers = by_key(hm.harness_marker_array(hm.harness_lines(plan, hdir, state, "tpc1"),
                                              ["tpc1"]))
@@ -93,7 +94,7 @@ def test_the_current_sub_path_is_highlighted_the_others_dimmed(tmp_path):
 
 
 def test_the_final_run_highlights_the_cable_and_the_done_harness_all(tmp_path):
-    plan = harness.load_plan(CONFIG)
+    plan = harness_plan.load_plan(CONFIG)
     hdir, state = learned_dir(tmp_path, plan, NAMES)
     lines = hm.harness_lines(plan, hdir, state)
     routed = by_key(hm.harness_marker_array(lines, ["tpc1", "tpc2"]))
@@ -108,7 +109,7 @@ def test_the_final_run_highlights_the_cable_and_the_done_harness_all(tmp_path):
 
 
 def test_an_unknown_highlight_is_refused_naming_it(tmp_path):
-    plan = harness.load_plan(CONFIG)
+    plan = harness_plan.load_plan(CONFIG)
     hdir, state = learned_dir(tmp_path, plan, [])
     with pytest.raises(ValueError, match=r"highlight 'xpc1' is not a sub-path"):
         hm.harness_marker_array(hm.harness_lines(plan, hdir, state), ["xpc1"])
@@ -124,7 +125,7 @@ def test_the_harness_rviz_config_shows_the_board_the_robot_and_every_sub_path():
     assert arrays["/harness/board"]["Enabled"] is True
     paths = arrays[PATHS_TOPIC]
     assert paths["Enabled"] is True
-    assert sorted(paths["Namespaces"]) == sorted(harness.load_plan(CONFIG).names)
+    assert sorted(paths["Namespaces"]) == sorted(harness_plan.load_plan(CONFIG).names)
     assert all(paths["Namespaces"].values())
     launch = (ROOT / "launch" / "harness.launch").read_text()
     assert "rviz/harness.rviz" in launch

@@ -1,4 +1,4 @@
-"""The robot's start states of the harness (harness_learning.harness_start), without ROS: which
+"""The robot's start states of the harness (harness_learning.harness.start), without ROS: which
 moves reach each sub-path's start from what the supervisor left, and what needs the operator."""
 
 from __future__ import annotations
@@ -8,11 +8,11 @@ from pathlib import Path as FsPath
 
 import pytest
 
-from harness_learning import harness
-from harness_learning import harness_start as hs
+from harness_learning.harness import plan as harness_plan
+from harness_learning.harness import start as hs
 
 ROOT = FsPath(__file__).resolve().parents[2]
-PLAN = harness.load_plan(ROOT / "config" / "harness.yaml")
+PLAN = harness_plan.load_plan(ROOT / "config" / "harness.yaml")
 NAMES = ["spc1", "spc2", "tpc1", "tpc2", "epc1", "epc2"]
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness_learning.arm_state import HOLD_STATE_WAIT, hold_estimate, hold_from_latest
+from harness_learning.execution.arm_state import HOLD_STATE_WAIT, hold_estimate, hold_from_latest
 
 LOWER, UPPER = -np.full(7, 3.0), np.full(7, 3.0)  # [rad] joint limits of these tests
 MAX_AGE = 0.2  # [s] robot.yaml server.joint_state_timeout

@@ -9,6 +9,9 @@
 3. The C++ core (src/core/) includes no ROS header.
 4. Every public class and function name is defined in one module only (so an import names
    one thing); the allow-list is short and says why.
+5. The method is grouped by domain in subpackages with an order (METHOD_ORDER, bottom first):
+   a subpackage imports only itself and those below it (the C++ core from anywhere), and no
+   method module lies outside them.
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ ROS_INCLUDE = re.compile(
 
 @dataclass(frozen=True)
 class Import:
-    source: str  # importing module, e.g. harness_learning.path
+    source: str  # importing module, e.g. harness_learning.tasks.path
     module: str  # imported module, absolute (``from module import names``)
     names: tuple[str, ...]  # names taken from it (empty for ``import module``)
     line: int
@@ -156,6 +159,41 @@ def _layer(module: str) -> str:
     return parts[1] if len(parts) >= 2 and parts[1] in ("ros", "sim") else "method"
 
 
+#: The method's subpackages, bottom first: each may import only itself and those before it.
+METHOD_ORDER = ("common", "tasks", "vision", "execution", "robot", "board", "alignment",
+                "learning", "harness")
+#: Modules of the method directly in the package: its __init__ and the C++ core's binding.
+METHOD_TOP = ("harness_learning", "harness_learning.core")
+
+
+def _domain(module: str) -> str | None:
+    """The method subpackage of a module (None: the package itself, the core, ros/, sim/)."""
+    parts = module.split(".")
+    return parts[1] if len(parts) >= 2 and parts[1] in METHOD_ORDER else None
+
+
+def order_breaks(package: Path = PACKAGE) -> list[str]:
+    """'module:line imports target (reason)' for every import of a method subpackage that
+    reaches one above it, and 'module (reason)' for a method module outside the subpackages."""
+    breaks = []
+    for path in sorted(package.rglob("*.py")):
+        module = module_name(path, package)
+        if (_layer(module) == "method" and _domain(module) is None
+                and module not in METHOD_TOP):
+            breaks.append(f"{module} (a method module outside the domain subpackages)")
+    for imp in package_imports(package):
+        own = _domain(imp.source)
+        if own is None:
+            continue
+        for target in [imp.module] + [f"{imp.module}.{n}" for n in imp.names]:
+            other = _domain(target)
+            if other is not None and METHOD_ORDER.index(other) > METHOD_ORDER.index(own):
+                breaks.append(f"{imp.source}:{imp.line} imports {target} ({own} is below "
+                              f"{other})")
+                break
+    return breaks
+
+
 def _within(*packages: str):
     return lambda t: any(t == p or t.startswith(p + ".") for p in packages)
 
@@ -223,6 +261,17 @@ def test_no_module_outside_ros_imports_rospy() -> None:
     assert rule_breaks() == []
 
 
+def test_each_method_subpackage_imports_only_those_below_it() -> None:
+    assert order_breaks() == []
+
+
+def test_every_method_subpackage_says_what_it_owns_and_may_import() -> None:
+    for domain in METHOD_ORDER:
+        init = PACKAGE / domain / "__init__.py"
+        doc = ast.get_docstring(ast.parse(init.read_text(encoding="utf-8"))) or ""
+        assert "Owns" in doc and ("May import" in doc or "Imports nothing" in doc), init
+
+
 def test_the_cpp_core_includes_no_ros_header() -> None:
     assert ros_includes() == []
 
@@ -267,6 +316,20 @@ def test_the_rules_see_what_they_must(tmp_path: Path) -> None:
         "harness_learning.sim.world:2 imports harness_learning.ros (the simulator imports the "
         "ROS layer)",
     ]
+    order = tmp_path / "ordered" / "harness_learning"
+    for sub, text in {
+        "__init__.py": "", "loose.py": "",
+        "common/__init__.py": "", "common/q.py": "from harness_learning.tasks.path import P\n",
+        "tasks/__init__.py": "", "tasks/path.py": "from harness_learning.common import q\n"
+                                                   "from harness_learning import core\n",
+        "harness/__init__.py": "", "harness/plan.py": "from ..tasks.path import P\n",
+    }.items():
+        (order / sub).parent.mkdir(parents=True, exist_ok=True)
+        (order / sub).write_text(text)
+    assert order_breaks(order) == [
+        "harness_learning.loose (a method module outside the domain subpackages)",
+        "harness_learning.common.q:1 imports harness_learning.tasks.path (common is below "
+        "tasks)"]
     (pkg / "sim" / "config.py").write_text("class CameraConfig:\n    pass\n\n"
                                            "def _helper():\n    pass\n\ndef main():\n    pass\n")
     (pkg / "vision.py").write_text("class CameraConfig:\n    pass\n\n"

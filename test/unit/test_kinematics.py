@@ -14,13 +14,13 @@ import pytest
 import yaml
 
 from harness_learning import core
-from harness_learning.robot_config import (
+from harness_learning.robot.config import (
     DEFAULT_ROBOT_YAML,
     ToolConfig,
     default_robot_config,
     load_robot_config,
 )
-from harness_learning.robot_description import panda_kinematics, urdf_xml
+from harness_learning.robot.description import panda_kinematics, urdf_xml
 
 DH_A = [0.0, 0.0, 0.0, 0.0825, -0.0825, 0.0, 0.088]
 DH_D = [0.333, 0.0, 0.316, 0.0, 0.384, 0.0, 0.0]

@@ -87,9 +87,10 @@ def test_the_most_informative_jobs_come_first():
 
 
 def _tree(root: Path) -> Path:
-    for rel in ("src/harness_learning/sim/world.py", "src/harness_learning/learners/bo.py",
-                "src/harness_learning/scoring.py", "config/board.yaml", "config/tasks/spc1.yaml",
-                "src/core/force.cpp"):
+    for rel in ("src/harness_learning/sim/world.py",
+                "src/harness_learning/learning/learners/bo.py",
+                "src/harness_learning/learning/scoring.py", "config/board.yaml",
+                "config/tasks/spc1.yaml", "src/core/force.cpp"):
         (root / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(ROOT / rel, root / rel)
     return root
@@ -125,12 +126,12 @@ def test_resume_refuses_a_file_made_with_other_code_naming_the_files(tmp_path):
     meta = {"code": code, "protocol": bench.PROTOCOL, "commit": "0123456789abcdef0123"}
     old = json.loads(json.dumps(meta))  # as the file holds it
     assert bench.check_resumable(old, code, bench.PROTOCOL, "f.json") == []  # same code
-    bo = root / "src/harness_learning/learners/bo.py"
+    bo = root / "src/harness_learning/learning/learners/bo.py"
     bo.write_text(bo.read_text() + "\nP_SAFE = 0.7\n")
     (root / "config/tasks/spc2.yaml").write_text("name: spc2\n")
     with pytest.raises(ValueError, match=r"f.json: made with other simulator/learner code "
                        r"\(commit 0123456789ab\): 2 file\(s\) differ: config/tasks/spc2.yaml "
-                       r"\(new\), src/harness_learning/learners/bo.py \(changed\)"):
+                       r"\(new\), src/harness_learning/learning/learners/bo.py \(changed\)"):
         bench.check_resumable(old, bench.code_fingerprint(root), bench.PROTOCOL, "f.json")
     # --accept-code-change: a learner's code too (the caller then replays the learners' runs)
     changed = bench.check_resumable(old, bench.code_fingerprint(root), bench.PROTOCOL,

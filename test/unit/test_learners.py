@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from test_path import TASK
 
-from harness_learning import scoring
-from harness_learning.learners import (
+from harness_learning.learning import scoring
+from harness_learning.learning.learners import (
     GeneticLearner,
     LearnerConfig,
     TrialResult,
@@ -15,8 +15,8 @@ from harness_learning.learners import (
     load_learner_config,
     make_learner,
 )
-from harness_learning.learners.ga import Record
-from harness_learning.path import task_from_dict
+from harness_learning.learning.learners.ga import Record
+from harness_learning.tasks.path import task_from_dict
 
 INITIAL = task_from_dict(TASK).initial_path
 # the forces' optimum: the mutable points moved by (0, -10, +12) mm, the fixed ones in place
@@ -217,7 +217,7 @@ def test_config_file_and_validation(tmp_path):
 
 
 def test_mutation_probabilities_follow_the_measured_waypoint_samples_when_speed_is_uneven():
-    """Issue 18: the arm is slow over the first half of the path (measured samples far from
+    """A stalled stream: the arm is slow over the first half of the path (measured samples far from
     the constant-speed estimate); the GA's P_i must sum the penalties around the measured
     samples (DESIGN §9, computed here directly), not around the path-length estimate."""
     n_r = 1000

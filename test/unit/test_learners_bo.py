@@ -1,4 +1,4 @@
-"""The model-based learner (kind "bo", issue 14): ask/tell round trip, exact resume, boxes and
+"""The model-based learner (kind "bo"): ask/tell round trip, exact resume, boxes and
 fixed points, failures as constraints that shrink the region explored, best = mean of runs."""
 
 import json
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from test_learners import INITIAL, TARGET, differing_points, fixed_score_result, synthetic_result
 
-from harness_learning import scoring
-from harness_learning.learners import (
+from harness_learning.learning import scoring
+from harness_learning.learning.learners import (
     LearnerConfig,
     TrialResult,
     TrustRegionLearner,
@@ -16,8 +16,8 @@ from harness_learning.learners import (
     load_learner_config,
     make_learner,
 )
-from harness_learning.learners.bo import P_SAFE
-from harness_learning.learners.box import BoxSpace
+from harness_learning.learning.learners.bo import P_SAFE
+from harness_learning.learning.learners.box import BoxSpace
 
 SPACE = BoxSpace(INITIAL)
 
@@ -163,7 +163,7 @@ def test_how_much_worse_the_worst_runs_were_does_not_move_the_score_model(monkey
     """Targets below their median are raised to it: a run 100× worse than the others changes
     nothing the learner asks next; with the raw −ln|S| as targets it does."""
     assert _asks_with_the_worst_run_scaled(100.0) == _asks_with_the_worst_run_scaled(1.0)
-    monkeypatch.setattr("harness_learning.learners.bo.score_targets", lambda y: y)
+    monkeypatch.setattr("harness_learning.learning.learners.bo.score_targets", lambda y: y)
     assert _asks_with_the_worst_run_scaled(100.0) != _asks_with_the_worst_run_scaled(1.0)
 
 

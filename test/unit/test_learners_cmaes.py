@@ -1,5 +1,5 @@
-"""CMA-ES starts at the given path and keeps searching after a generation that failed entirely
-(issue 18)."""
+"""CMA-ES starts at the given path and keeps searching after a generation that failed
+entirely."""
 
 import json
 import logging
@@ -7,8 +7,8 @@ import logging
 import numpy as np
 from test_learners import INITIAL, fixed_score_result, synthetic_result
 
-from harness_learning.learners import LearnerConfig, from_state, make_learner
-from harness_learning.learners.box import BoxSpace
+from harness_learning.learning.learners import LearnerConfig, from_state, make_learner
+from harness_learning.learning.learners.box import BoxSpace
 
 FREE = [i for i in INITIAL.mutable_indices if INITIAL.waypoints[i].bound > 0.0]
 assert FREE == list(BoxSpace(INITIAL).free)
@@ -49,7 +49,7 @@ def test_an_all_failed_generation_restarts_around_the_initial_path_with_a_smalle
     start = moved_initial(seed=2)
     learner = make_learner(start, LearnerConfig(kind="cmaes", seed=1, budget=200))
     sigma0 = learner._sigma
-    with caplog.at_level(logging.WARNING, logger="harness_learning.learners.cmaes"):
+    with caplog.at_level(logging.WARNING, logger="harness_learning.learning.learners.cmaes"):
         for p in learner.ask():
             result = fixed_score_result(p, 0.0, ok=False)
             result.message = "force limit exceeded"

@@ -10,17 +10,17 @@ import pytest
 from test_learners import TARGET
 from test_path import TASK
 
-from harness_learning import scoring
-from harness_learning.learners import LearnerConfig, from_state
-from harness_learning.learning_loop import (
+from harness_learning.learning import scoring
+from harness_learning.learning.learners import LearnerConfig, from_state
+from harness_learning.learning.loop import (
     EVALUATION_INDEX,
     LearningLoop,
     TrialOutcome,
     start_learner,
     trial_result,
 )
-from harness_learning.memory import RunMemory
-from harness_learning.path import task_from_dict
+from harness_learning.learning.memory import RunMemory
+from harness_learning.tasks.path import task_from_dict
 
 T = task_from_dict(TASK)
 CONFIG = LearnerConfig(population=4, elite=2, seed=3, budget=12)

@@ -8,9 +8,9 @@ import pytest
 from test_learners import synthetic_result
 from test_path import TASK
 
-from harness_learning import memory as mem
-from harness_learning.learners import GeneticLearner, LearnerConfig, from_state
-from harness_learning.path import load_task, task_from_dict
+from harness_learning.learning import memory as mem
+from harness_learning.learning.learners import GeneticLearner, LearnerConfig, from_state
+from harness_learning.tasks.path import load_task, task_from_dict
 
 T = task_from_dict(TASK)
 CONFIG = LearnerConfig(seed=7, score_kind="peak_mean_variance")

@@ -13,9 +13,8 @@ from pathlib import Path as FsPath
 import numpy as np
 import pytest
 
-from harness_learning import report
-from harness_learning.memory import RunMemory
-from harness_learning.path import load_task
+from harness_learning.learning import report
+from harness_learning.learning.memory import RunMemory
 from harness_learning.sim.offline import learn
 from harness_learning.sim.offline.learn import CONFIG, main, make_pool
 from harness_learning.sim.offline.pool import WorkerPool
@@ -26,6 +25,7 @@ from harness_learning.sim.offline.world_cell import (
     trial_noise_seed,
     world_trial,
 )
+from harness_learning.tasks.path import load_task
 
 # The shortest task, a generation of two candidates: four trials are two generations.
 ARGS = ["--task", "spc1", "--seed", "3", "--population", "2", "--elite", "1", "--learner", "ga",

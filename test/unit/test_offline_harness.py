@@ -1,4 +1,4 @@
-"""learn_offline --harness on the real simulated world (issues 13, 15): the start state of a later
+"""learn_offline --harness on the real simulated world: the start state of a later
 sub-path is built from the earlier sub-paths' given (learned) paths, the world spec carries
 them, and a whole harness learned with an interruption and a resume leaves harness.launch's
 directory: six sub-path run directories with complete unique trials, none repeated, the final
@@ -15,14 +15,16 @@ import numpy as np
 import pytest
 import yaml
 
-from harness_learning import harness, harness_report
-from harness_learning.memory import RunMemory
-from harness_learning.path import load_task
+from harness_learning.harness import directory as harness_dir
+from harness_learning.harness import plan as harness_plan
+from harness_learning.harness import report as harness_report
+from harness_learning.learning.memory import RunMemory
 from harness_learning.sim import World, load_board_config
 from harness_learning.sim.offline.harness import OfflineHarness, OfflineSubPath, main
 from harness_learning.sim.offline.learn import CONFIG, parser
 from harness_learning.sim.offline.world_cell import WorldSpec, done_paths_spec
 from harness_learning.sim.runner import Runner
+from harness_learning.tasks.path import load_task
 
 # Three trials per sub-path: a generation of two, then one: --stop-after 7 stops inside tpc1.
 ARGS = ["--harness", "--workers", "2", "--budget", "3", "--population", "2", "--elite", "1",
@@ -78,7 +80,7 @@ def test_a_harness_stopped_in_its_third_sub_path_and_resumed_routes_every_cable(
                                                                                  capsys):
     root = tmp_path / "harness"
     assert main([*ARGS, "--run-dir", str(root), "--stop-after", "7"]) == 3
-    state = json.loads((root / harness.STATE_FILE).read_text())
+    state = json.loads((root / harness_dir.STATE_FILE).read_text())
     assert sorted(state["finished"]) == ["spc1", "spc2"] and state["final"] == "pending"
     before = {n: _lines(root / n) for n in ("spc1", "spc2", "tpc1")}
     assert [len(v) for v in before.values()] == [3, 3, 2]  # tpc1 in progress
@@ -88,8 +90,8 @@ def test_a_harness_stopped_in_its_third_sub_path_and_resumed_routes_every_cable(
     out = capsys.readouterr().out
     assert "sub-path 1/6" not in out and "sub-path 2/6" not in out  # finished: skipped
     assert "sub-path 3/6 tpc1 (resumed from its checkpoint" in out
-    plan = harness.load_plan(CONFIG / "harness.yaml")
-    hdir = harness.HarnessDir(root, plan)
+    plan = harness_plan.load_plan(CONFIG / "harness.yaml")
+    hdir = harness_dir.HarnessDir(root, plan)
     for name in plan.names:
         lines = _lines(root / name)
         assert [json.loads(x)["trial"] for x in lines] == [0, 1, 2]  # complete, none repeated
@@ -106,7 +108,7 @@ def test_a_harness_stopped_in_its_third_sub_path_and_resumed_routes_every_cable(
         assert record["success"], record["message"]
         np.testing.assert_allclose(record["path"], hdir.cable_path(cable).positions)
         assert record["insertions"] == {f"{c}/{clip}": True
-                                        for c, clip in harness.insertions_due(plan, k)}
+                                        for c, clip in harness_plan.insertions_due(plan, k)}
         assert len(record["forces"]) > 100 and record["duration"] > 1.0
 
     # Each later sub-path learned from the earlier ones' learned (best) paths.

@@ -11,7 +11,6 @@ from pathlib import Path as FsPath
 import numpy as np
 import pytest
 
-from harness_learning.path import load_task
 from harness_learning.sim.offline.learn import CONFIG, main
 from harness_learning.sim.offline.world_cell import (
     TrialJob,
@@ -20,6 +19,7 @@ from harness_learning.sim.offline.world_cell import (
     trial_noise_seed,
     world_trial,
 )
+from harness_learning.tasks.path import load_task
 
 ray = pytest.importorskip("ray")
 

@@ -1,4 +1,4 @@
-"""Warm start (issue 15): the new run starts from the source run's best path and its search
+"""Warm start: the new run starts from the source run's best path and its search
 step × factor; a source of another task or path shape is refused saying what differs. Board
 overrides for the perturbed board."""
 
@@ -13,14 +13,14 @@ import numpy as np
 import pytest
 import yaml
 
-from harness_learning.learners import LearnerConfig, from_state
-from harness_learning.learners.box import BoxSpace
-from harness_learning.learning_loop import LearningLoop, TrialOutcome, start_learner
-from harness_learning.memory import RunMemory
-from harness_learning.path import Path, load_task, save_task
+from harness_learning.learning.learners import LearnerConfig, from_state
+from harness_learning.learning.learners.box import BoxSpace
+from harness_learning.learning.loop import LearningLoop, TrialOutcome, start_learner
+from harness_learning.learning.memory import RunMemory
+from harness_learning.learning.warm_start import load_warm_start, start_warm_learner
 from harness_learning.sim.offline.board_overrides import PERTURBED_BOARD, apply_overrides
 from harness_learning.sim.offline.learn import CONFIG
-from harness_learning.warm_start import load_warm_start, start_warm_learner
+from harness_learning.tasks.path import Path, load_task, save_task
 
 TASK = load_task(CONFIG / "tasks" / "spc1.yaml")
 

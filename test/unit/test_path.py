@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from harness_learning import path as hp
+from harness_learning.tasks import path as hp
 
 TASK = {
     "name": "spc1", "cable": "spc", "clip": "clip1", "frame": "panda_link0",

@@ -11,13 +11,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from harness_learning import core, scene
-from harness_learning.execution import GoalError
-from harness_learning.robot_config import default_robot_config
-from harness_learning.robot_description import panda_kinematics, urdf_xml
-from harness_learning.sim.config import load_board_config
-from harness_learning.sim.model import build_mjcf
-from harness_learning.transit import (
+from harness_learning import core
+from harness_learning.board import scene
+from harness_learning.execution.validation import GoalError
+from harness_learning.robot.config import default_robot_config
+from harness_learning.robot.description import panda_kinematics, urdf_xml
+from harness_learning.robot.transit import (
     TransitConfig,
     TransitGoal,
     make_planner,
@@ -26,6 +25,8 @@ from harness_learning.transit import (
     resolve_goal,
     time_parametrize,
 )
+from harness_learning.sim.config import load_board_config
+from harness_learning.sim.model import build_mjcf
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 

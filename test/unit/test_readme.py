@@ -1,4 +1,4 @@
-"""The README's command blocks work as written (issue 17).
+"""The README's command blocks work as written.
 
 Every ```bash block of README.md is run, from the repository root, in `bash -e` on a master of
 its own (a free port), unless the line before it says otherwise:

@@ -11,10 +11,9 @@ import numpy as np
 import pytest
 import yaml
 
-from harness_learning.alignment import average_poses, detect_marker
-from harness_learning.alignment_config import load_alignment_config
-from harness_learning.path import load_task
-from harness_learning.realignment import (
+from harness_learning.alignment.config import load_alignment_config
+from harness_learning.alignment.marker import average_poses, detect_marker
+from harness_learning.alignment.realignment import (
     AlignmentRecord,
     board_shift,
     marker_frame_points,
@@ -22,7 +21,8 @@ from harness_learning.realignment import (
     realign_task,
     shift_parameters,
 )
-from harness_learning.rotations import quaternion_multiply
+from harness_learning.common.rotations import quaternion_multiply
+from harness_learning.tasks.path import load_task
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "config" / "alignment.yaml"

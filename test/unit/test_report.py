@@ -11,10 +11,10 @@ import pytest
 from test_learners import synthetic_result
 from test_path import TASK
 
-from harness_learning import report
-from harness_learning.learners import GeneticLearner, LearnerConfig
-from harness_learning.memory import RunMemory
-from harness_learning.path import task_from_dict
+from harness_learning.learning import report
+from harness_learning.learning.learners import GeneticLearner, LearnerConfig
+from harness_learning.learning.memory import RunMemory
+from harness_learning.tasks.path import task_from_dict
 
 ROOT = FsPath(__file__).resolve().parents[2]
 

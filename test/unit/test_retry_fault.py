@@ -15,7 +15,9 @@ import numpy as np
 import pytest
 
 from harness_learning import core
-from harness_learning.execution import ForceRecorder, GoalError, fresh_start_state
+from harness_learning.execution.force_recording import ForceRecorder
+from harness_learning.execution.planning import fresh_start_state
+from harness_learning.execution.validation import GoalError
 from harness_learning.ros.cells import retry_fault
 from harness_learning.ros.supervisor_params import SupervisorParams
 

@@ -1,4 +1,4 @@
-"""config/robot.yaml read once into harness_learning.robot_config.RobotConfig."""
+"""config/robot.yaml read once into harness_learning.robot.config.RobotConfig."""
 
 from pathlib import Path
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from harness_learning.robot_config import (
+from harness_learning.robot.config import (
     DEFAULT_ROBOT_YAML,
     RobotConfig,
     default_robot_config,

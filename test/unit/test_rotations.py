@@ -1,4 +1,4 @@
-"""harness_learning.rotations against scipy.spatial.transform.Rotation and hand-computed cases.
+"""common.rotations against scipy.spatial.transform.Rotation and hand-computed cases.
 
 scipy's Rotation uses the same (x, y, z, w) component order (``as_quat``); it is the reference.
 """
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from harness_learning import rotations as rot
+from harness_learning.common import rotations as rot
 
 RNG = np.random.default_rng(7)
 RANDOM = Rotation.random(50, random_state=11)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from harness_learning import scoring
-from harness_learning.path import Path, Waypoint
+from harness_learning.learning import scoring
+from harness_learning.tasks.path import Path, Waypoint
 
 
 def test_the_three_score_functions_against_hand_values():

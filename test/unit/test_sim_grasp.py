@@ -1,4 +1,4 @@
-"""The fingers' friction grasp in the MuJoCo world, without ROS (thesis ch. 2.4, issue 12).
+"""The fingers' friction grasp in the MuJoCo world, without ROS (thesis ch. 2.4).
 
 The bundle lies on the board; the fingers close on it near its connector block, lift it and
 move along it: it slides through the pads against their friction (2 · preload · friction),

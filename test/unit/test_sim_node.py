@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness_learning.execution import check_start
+from harness_learning.execution.planning import check_start
 from harness_learning.ros.sim_node import Rates, SimNode
 from harness_learning.sim import World, load_board_config
 from harness_learning.sim.runner import PACKAGE_ROOT, TRACKING_SETTLE, Runner, task_positions

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness_learning.scoring import force_score
+from harness_learning.learning.scoring import force_score
 from harness_learning.sim import World, load_board_config
 from harness_learning.sim.runner import PACKAGE_ROOT, Runner, task_positions
 

@@ -16,11 +16,12 @@ import numpy as np
 import pytest
 from sim_probe import ProbedWorld
 
-from harness_learning import core, vision
-from harness_learning import path as hl_path
+from harness_learning import core
 from harness_learning.sim import load_board_config
 from harness_learning.sim.runner import PACKAGE_ROOT, TASK_ORDER, Runner, task_positions
 from harness_learning.sim.tasks import TaskBoardError, check_task
+from harness_learning.tasks import path as hl_path
+from harness_learning.vision import clip_check
 
 sys.path.insert(0, str(PACKAGE_ROOT / "bench"))
 import sim_spread  # bench/sim_spread.py: the random box paths
@@ -45,9 +46,9 @@ def picture(runner: Runner, task) -> np.ndarray:
 
 
 def inserted_on_camera(static: np.ndarray, dynamic: np.ndarray, clip: str, world) -> bool:
-    cfg = vision.load_camera_config()
-    mask = vision.binarize(static, dynamic, cfg.threshold, cfg.blur_kernel, cfg.blur_sigma)
-    return vision.insertion_detected(mask, world.clip_region_px(clip, margin=0.025),
+    cfg = clip_check.load_camera_config()
+    mask = clip_check.binarize(static, dynamic, cfg.threshold, cfg.blur_kernel, cfg.blur_sigma)
+    return clip_check.insertion_detected(mask, world.clip_region_px(clip, margin=0.025),
                                      cfg.opening_kernel, cfg.min_blob_area).inserted
 
 
@@ -91,7 +92,7 @@ def test_initial_path_inserts_its_cable_which_stays_after_release_and_the_camera
 
 @pytest.mark.parametrize("name", TASK_ORDER)
 def test_initial_path_forces_are_of_the_thesis_order(chain, name):
-    """Table 6.1's initial paths: mean 2.3–7.3 N, peaks 8.7–28.5 N (issue 12's bounds)."""
+    """Table 6.1's initial paths: mean 2.3–7.3 N, peaks 8.7–28.5 N (the board's bounds)."""
     forces = executed(chain, name).forces
     limit = chain[0].config.force_limit
     stats = (float(np.median(forces)), float(forces.mean()), float(forces.max()))

@@ -15,9 +15,10 @@ import pytest
 import yaml
 from sim_probe import patient_robot
 
-from harness_learning import core, vision
+from harness_learning import core
 from harness_learning.sim import BoardConfigError, World, load_board_config
 from harness_learning.sim.config import board_config_from_dict, default_board_yaml
+from harness_learning.vision import clip_check
 
 # Fingers pointing down, the bundle between the plates running along panda_link0 y.
 R_DOWN = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
@@ -252,13 +253,13 @@ def test_contacts_penetrate_little_and_forces_stay_sensible(routed, name) -> Non
 
 def test_top_camera_mask_splits_the_inserted_bundle_in_the_clip_region(routed) -> None:
     w, _, facts = routed
-    mask = vision.binarize(facts["static"], facts["spc1_top"])
-    assert vision.insertion_detected(mask, w.clip_region_px("clip1")).inserted
-    assert not vision.insertion_detected(mask, w.clip_region_px("clip2")).inserted
+    mask = clip_check.binarize(facts["static"], facts["spc1_top"])
+    assert clip_check.insertion_detected(mask, w.clip_region_px("clip1")).inserted
+    assert not clip_check.insertion_detected(mask, w.clip_region_px("clip2")).inserted
     # After all four, the clips hide a stretch of the stacked bundles in both clips.
-    mask = vision.binarize(facts["static"], facts["final_top"])
+    mask = clip_check.binarize(facts["static"], facts["final_top"])
     for clip in ("clip1", "clip2"):
-        assert vision.insertion_detected(mask, w.clip_region_px(clip)).inserted
+        assert clip_check.insertion_detected(mask, w.clip_region_px(clip)).inserted
 
 
 def test_reset_restores_cable_positions_within_a_millimetre(routed) -> None:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from harness_learning.learners import load_learner_config
+from harness_learning.learning.learners import load_learner_config
 from harness_learning.ros.launcher import exit_status, node_name, parse_args
 from harness_learning.ros.supervisor_params import SupervisorParams
 

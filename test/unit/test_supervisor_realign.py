@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness_learning import path as hl_path
-from harness_learning.realignment import realign_path
+from harness_learning.alignment.realignment import realign_path
 from harness_learning.ros.arm_client import ArmClient
 from harness_learning.ros.supervisor import SupervisorParams
+from harness_learning.tasks import path as hl_path
 
 ROOT = Path(__file__).resolve().parents[2]
 REQUIRED = {"task_file": str(ROOT / "config" / "tasks" / "spc1.yaml"), "run_dir": "/tmp/x",

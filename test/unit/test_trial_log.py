@@ -4,9 +4,8 @@ import time
 
 import pytest
 
-from harness_learning.learners.base import LearnerResult, TrialResult
-from harness_learning.path import Path, Waypoint
-from harness_learning.trial_log import (
+from harness_learning.learning.learners.base import LearnerResult, TrialResult
+from harness_learning.learning.trial_log import (
     TrialClock,
     best_score,
     improvement_percent,
@@ -14,6 +13,7 @@ from harness_learning.trial_log import (
     stop_line,
     trial_line,
 )
+from harness_learning.tasks.path import Path, Waypoint
 
 
 def test_trial_line_reports_best_against_initial_as_improvement_5_8():

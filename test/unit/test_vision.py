@@ -1,4 +1,4 @@
-"""Binarisation and insertion check (harness_learning.vision) on generated scenes.
+"""Binarisation and insertion check (harness_learning.vision.clip_check) on generated scenes.
 
 Scenes: a dense chequerboard of random colours (thesis fig. 3.7), cables drawn as thick
 polylines — some in colours of background cells —, a global brightness change between the
@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 import pytest
 
-from harness_learning.vision import (
+from harness_learning.vision.clip_check import (
     THRESHOLD_TOLERANCE,
     Binarizer,
     Roi,

@@ -15,8 +15,9 @@ import time
 
 import pytest
 
-from harness_learning.arm_state import goal_since, wait_for_clock
-from harness_learning.execution import GoalError, fresh_start_state
+from harness_learning.execution.arm_state import goal_since, wait_for_clock
+from harness_learning.execution.planning import fresh_start_state
+from harness_learning.execution.validation import GoalError
 
 SIM_START = 4.79  # [s] sim_node's clock at its first /clock (a rostest's run)
 

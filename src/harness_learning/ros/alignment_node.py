@@ -25,7 +25,7 @@ failed move says what most likely stopped it.
 
 Under use_sim_time rospy reads 0 until the node's first /clock message (sim_node's clock starts
 at ~4.8 s): a cycle starts only once the clock runs (waited for up to CLOCK_START_TIMEOUT wall
-seconds, else refused naming /clock; harness_learning.arm_state.wait_for_clock), and every
+seconds, else refused naming /clock; harness_learning.execution.arm_state.wait_for_clock), and every
 instant it counts from (the cycle's start, the view move's fresh joint state, the capture's
 fresh images and its deadline) is a reading of the running clock, never 0.
 """
@@ -44,16 +44,17 @@ import tf2_ros
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_srvs.srv import Trigger, TriggerResponse
 
-from harness_learning import path as hl_path
-from harness_learning.alignment import MarkerNotFoundError, average_poses, detect_marker
-from harness_learning.alignment_config import AlignmentConfig, load_alignment_config
-from harness_learning.arm_state import CLOCK_START_TIMEOUT, goal_since, wait_for_clock
-from harness_learning.execution import GoalError, fresh_start_state
+from harness_learning.alignment.config import AlignmentConfig, load_alignment_config
+from harness_learning.alignment.marker import MarkerNotFoundError, average_poses, detect_marker
+from harness_learning.alignment.realignment import AlignmentRecord, shift_parameters
+from harness_learning.execution.arm_state import CLOCK_START_TIMEOUT, goal_since, wait_for_clock
+from harness_learning.execution.planning import fresh_start_state
+from harness_learning.execution.validation import GoalError
 from harness_learning.msg import ExecutePathAction, ExecutePathGoal
-from harness_learning.realignment import AlignmentRecord, shift_parameters
-from harness_learning.robot_config import load_robot_config
-from harness_learning.robot_description import panda_kinematics
+from harness_learning.robot.config import load_robot_config
+from harness_learning.robot.description import panda_kinematics
 from harness_learning.ros import convert
+from harness_learning.tasks import path as hl_path
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[3]
 JOINT_STATE_WAIT = 1.0  # [s] ROS time: longest wait for a joint state newer than the release

@@ -1,5 +1,8 @@
 """ArmChannel: the arm as the learning server node's action servers see it.
 
+(Over 400 lines: one class whose methods all share one lock and the execution it guards —
+the hold, the fault, the monitor; split, that lock's invariants would span files.)
+
 One channel per node, shared by ExecutePath (ros/learning_server.py) and MoveTo
 (ros/move_to_server.py): the /joint_states and /ft_sensor/wrench subscribers, the lock, the
 controller command publisher, the tf lookup, the start joints (the first joint state stamped
@@ -9,7 +12,7 @@ a second one is refused while one is executing.
 
 Under use_sim_time rospy reads 0 until the node's first /clock message: a goal is planned and
 sent only once the clock runs (waited for, up to CLOCK_START_TIMEOUT wall seconds), never
-stamped or timed from 0 (harness_learning.arm_state.goal_since).
+stamped or timed from 0 (harness_learning.execution.arm_state.goal_since).
 
 Every stop holds the arm at a joint state measured at or after the stop (its header stamp),
 the first that comes, waited for up to arm_state.HOLD_STATE_WAIT; else at
@@ -40,7 +43,8 @@ from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from harness_learning.arm_state import (
+from harness_learning.common.quoting import quote
+from harness_learning.execution.arm_state import (
     CLOCK_START_TIMEOUT,
     HOLD_STATE_WAIT,
     goal_since,
@@ -48,21 +52,21 @@ from harness_learning.arm_state import (
     hold_from_latest,
     wait_for_clock,
 )
-from harness_learning.execution import (
-    WRENCH_COMPONENTS,
-    ForceRecorder,
-    GoalError,
+from harness_learning.execution.force_recording import ForceRecorder, tare_bias
+from harness_learning.execution.planning import (
     Plan,
-    ServerConfig,
     check_plan,
     check_start,
     fresh_start_state,
     joint_error,
-    nonfinite_component,
-    quote,
-    tare_bias,
-    tf2_frame,
     usable_joints,
+)
+from harness_learning.execution.server_config import ServerConfig
+from harness_learning.execution.validation import (
+    WRENCH_COMPONENTS,
+    GoalError,
+    nonfinite_component,
+    tf2_frame,
 )
 from harness_learning.ros import convert
 

@@ -22,10 +22,10 @@ import numpy as np
 import rospy
 from actionlib_msgs.msg import GoalStatusArray
 
-from harness_learning import path as hl_path
+from harness_learning.alignment.realignment import realign_path
 from harness_learning.msg import ExecutePathAction, ExecutePathGoal, MoveToAction, MoveToGoal
-from harness_learning.realignment import realign_path
 from harness_learning.ros import convert
+from harness_learning.tasks import path as hl_path
 
 POLL = 0.05  # [s] wall time between checks of a goal in progress
 

@@ -31,9 +31,9 @@ import tf2_ros
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from harness_learning.board import Board, BoardArea, load_board
+from harness_learning.board.layout import Board, BoardArea, load_board
+from harness_learning.board.scene import SceneBox, clip_box, connector_box
 from harness_learning.ros.convert import matrix_to_transform
-from harness_learning.scene import SceneBox, clip_box, connector_box
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[3]
 BOARD_COLOUR = ColorRGBA(0.90, 0.82, 0.62, 1.0)  # light wood

@@ -1,6 +1,6 @@
 """camera_node: the thesis' binarisation camera (4.2.1) as a ROS service.
 
-A thin adapter around :mod:`harness_learning.vision`:
+A thin adapter around :mod:`harness_learning.vision.clip_check`:
 
 * subscribes ``/top_camera/image_raw`` (sensor_msgs/Image, any encoding cv_bridge turns into
   bgr8); the first image becomes the static (background) frame;
@@ -28,7 +28,7 @@ from sensor_msgs.msg import Image
 
 from harness_learning.ros import convert
 from harness_learning.srv import GetMask, GetMaskRequest, GetMaskResponse
-from harness_learning.vision import (
+from harness_learning.vision.clip_check import (
     DEFAULT_CONFIG,
     Binarizer,
     VisionConfig,

@@ -1,5 +1,8 @@
 """The learning loop's cells behind ROS: the simulation (sim_node) and the robot.
 
+(Over 400 lines: the two cells and the two transits are one trial's choreography; they
+share the clients and the retry rule.)
+
 Both perform a trial the same way (thesis Algorithm 3's inner loop): ExecutePath of the
 candidate (run again, at most max_retries times, after a stream fault that is no fault of the
 path) → on success release the bundle and move to the picture pose → GetMask and the insertion
@@ -28,16 +31,16 @@ import numpy as np
 import rospy
 from std_srvs.srv import Trigger
 
-from harness_learning import path as hl_path
-from harness_learning import vision
-from harness_learning.learning_loop import TrialOutcome
+from harness_learning.alignment.realignment import AlignmentRecord, realign_path, shift_parameters
+from harness_learning.learning.loop import TrialOutcome
+from harness_learning.learning.trial_log import TrialClock
 from harness_learning.msg import MoveToGoal
-from harness_learning.realignment import AlignmentRecord, realign_path, shift_parameters
 from harness_learning.ros import convert
 from harness_learning.ros.arm_client import ArmClient, ServerLostError
 from harness_learning.ros.supervisor_params import SupervisorParams
 from harness_learning.srv import GetMask
-from harness_learning.trial_log import TrialClock
+from harness_learning.tasks import path as hl_path
+from harness_learning.vision import clip_check
 
 T = TypeVar("T")
 
@@ -149,7 +152,7 @@ class RosCell(ABC):
         self.params, self.task, self.arm, self.transit = params, task, arm, transit
         self.recorder = recorder
         self.initial_path = task.initial_path
-        camera = vision.load_camera_config(params.camera_config)
+        camera = clip_check.load_camera_config(params.camera_config)
         self.roi = camera.roi(task.clip)
         self._opening_kernel = camera.opening_kernel
         self._min_blob_area = camera.min_blob_area
@@ -306,7 +309,7 @@ class RosCell(ABC):
         response, message = self._mask(new_static=False)
         if response is None:
             return False, message
-        check = vision.insertion_detected(convert.mask_to_array(response.mask), self.roi,
+        check = clip_check.insertion_detected(convert.mask_to_array(response.mask), self.roi,
                                           self._opening_kernel, self._min_blob_area)
         what = f"{check.n_components} components {list(check.areas)} px in {self.task.clip}"
         return check.inserted, ("" if check.inserted else f"not inserted: {what}")

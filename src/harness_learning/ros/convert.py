@@ -1,8 +1,8 @@
 """Message <-> core conversions: the one place ROS messages meet numpy and the pure code.
 
 Each function converts one message type in one direction (the pure modules never see a
-message): harness_learning/Path <-> :class:`harness_learning.execution.PathRequest` (the
-server's goal: ``path_*``) and <-> :class:`harness_learning.path.Path` (the learner's tool
+message): harness_learning/Path <-> :class:`harness_learning.execution.validation.PathRequest` (the
+server's goal: ``path_*``) and <-> :class:`harness_learning.tasks.path.Path` (the learner's tool
 path: ``tool_path_*``), joint trajectories and states, wrenches, transforms, poses, and
 sensor_msgs/Image <-> numpy through cv_bridge. Units and frames are those of the messages:
 metres, radians, seconds, newtons; quaternions (x, y, z, w). Bad input raises ValueError
@@ -29,10 +29,10 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from harness_learning import path as hl_path
-from harness_learning.execution import PathRequest
+from harness_learning.common.rotations import matrix_to_quaternion, quaternion_to_matrix
+from harness_learning.execution.validation import PathRequest
 from harness_learning.msg import Path, Waypoint
-from harness_learning.rotations import matrix_to_quaternion, quaternion_to_matrix
+from harness_learning.tasks import path as hl_path
 
 _BRIDGE = CvBridge()
 MONO_ENCODINGS = ("mono8", "8UC1")  # encodings accepted for masks (0/255 uint8)
@@ -67,7 +67,7 @@ def path_to_msg(request: PathRequest, mutable: Sequence[bool] | None = None,
 
 
 def tool_path_to_msg(path: hl_path.Path, stamp: rospy.Time | None = None) -> Path:
-    """harness_learning.path.Path -> Path.msg (frame, name, orientation, speed, each point's
+    """harness_learning.tasks.path.Path -> Path.msg (frame, name, orientation, speed, each point's
     position and mutable flag; the mutation bounds are not part of the message)."""
     request = PathRequest(frame=path.frame, positions=path.positions,
                           orientation=np.asarray(path.orientation, dtype=float),
@@ -77,7 +77,7 @@ def tool_path_to_msg(path: hl_path.Path, stamp: rospy.Time | None = None) -> Pat
 
 def tool_path_from_msg(msg: Path, template: hl_path.Path | None = None,
                   default_bound: float = 0.0) -> hl_path.Path:
-    """Path.msg -> harness_learning.path.Path. The message carries no bounds: with ``template``
+    """Path.msg -> tasks.path.Path. The message carries no bounds: with ``template``
     (same number of points) the bounds and box centres are taken from it; otherwise mutable
     points get ``default_bound`` [m] around their message position."""
     request = path_from_msg(msg)

@@ -1,4 +1,4 @@
-"""The harness's paths as an rviz MarkerArray (/harness/harness_paths, issue 13).
+"""The harness's paths as an rviz MarkerArray (/harness/harness_paths).
 
 For every sub-path of the harness plan: its initial path (red, from its task file) and, once it
 is learned, its learned path (green, ``DIR/<task>/best_path.yaml``), and a text label above its
@@ -22,7 +22,8 @@ import numpy as np
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from harness_learning import harness
+from harness_learning.harness import directory as harness_dir
+from harness_learning.harness import plan as harness_plan
 from harness_learning.ros.path_markers import GREEN, RED, line_strip
 
 INITIAL_ID, LEARNED_ID, LABEL_ID = 0, 1, 2
@@ -99,8 +100,8 @@ def sub_path_label(index: int, name: str, learned: bool, current: bool) -> str:
     return f"{index + 1} {name}{state}"
 
 
-def harness_lines(plan: harness.HarnessPlan, hdir: harness.HarnessDir,
-                  state: harness.HarnessState, current: str | None = None
+def harness_lines(plan: harness_plan.HarnessPlan, hdir: harness_dir.HarnessDir,
+                  state: harness_dir.HarnessState, current: str | None = None
                   ) -> list[SubPathLines]:
     """Every sub-path of `plan` in learning order: its task's initial path and, when `state`
     has it finished, its learned path (:meth:`HarnessDir.learned_path`); `current`: the one

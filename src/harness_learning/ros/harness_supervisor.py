@@ -1,4 +1,7 @@
-"""harness_supervisor: learns the harness's six sub-paths in order, then the final run (issue 13).
+"""harness_supervisor: learns the harness's six sub-paths in order, then the final run.
+
+(Over 400 lines: the node's services, the start states and the final run act on one
+supervisor's state, the sim_node proxies and the harness directory it writes.)
 
 The ROS wiring of :mod:`harness_learning.harness`. For each sub-path not finished (a resume
 skips the finished ones, harness_state.json) it builds the sub-path's start state from the
@@ -6,7 +9,7 @@ skips the finished ones, harness_state.json) it builds the sub-path's start stat
 (:class:`~harness_learning.ros.supervisor.Supervisor`, its cell and loop) in ``DIR/<task>/``
 (resumed from its checkpoint when it holds trials). A resume logs where each finished sub-path's
 learned path comes from and refuses, before anything moves, one whose best_path.yaml is missing
-(harness.HarnessDir.learned_sources). Then the final run: from the start state,
+(harness_dir.HarnessDir.learned_sources). Then the final run: from the start state,
 each cable's two learned sub-paths joined (path.concatenate) as one ExecutePath goal, cable
 after cable; after each cable the fingers let go, the arm goes to the picture pose and the top
 camera checks every clip of every routed cable; each cable's forces and checks are a line of
@@ -21,7 +24,7 @@ moved (MoveTo) above its start, down, and closed on the bundle. ~reset_state of 
 set to the state a learning's restores go back to. The states are built again after a restart
 (a new sim_node knows none).
 
-Start states on the robot (sim false; :mod:`harness_learning.harness_start` decides): a
+Start states on the robot (sim false; :mod:`harness_learning.harness.start` decides): a
 learning leaves the arm at its sub-path's start holding the bundle (the robot cell's restore);
 from there the next sub-path's start is this sub-path's learned path executed, and for a
 cable's first sub-path the fingers then let go and close on its bundle at its start
@@ -57,16 +60,19 @@ import yaml
 from std_srvs.srv import Trigger, TriggerRequest, TriggerResponse
 from visualization_msgs.msg import MarkerArray
 
-from harness_learning import harness, harness_start, vision
-from harness_learning import path as hl_path
-from harness_learning.learning_loop import Trial
+from harness_learning.harness import directory as harness_dir
+from harness_learning.harness import plan as harness_plan
+from harness_learning.harness import start as harness_start
+from harness_learning.learning.loop import Trial
+from harness_learning.learning.trial_log import TrialClock, stop_line
 from harness_learning.msg import MoveToGoal
 from harness_learning.ros import convert
 from harness_learning.ros.cells import RosCell
 from harness_learning.ros.harness_markers import harness_lines, harness_marker_array
 from harness_learning.ros.supervisor import Supervisor, build_cell
 from harness_learning.ros.supervisor_params import SupervisorParams
-from harness_learning.trial_log import TrialClock, stop_line
+from harness_learning.tasks import path as hl_path
+from harness_learning.vision import clip_check
 
 SIM_NODE = "/sim_node"
 BACK_HEIGHT = 0.1  # [m] above the clip the fingers let go, on the way back from the picture
@@ -87,7 +93,7 @@ class SubPathLearning(Supervisor):
     """The ordinary supervisor of one sub-path, with a progress line for the whole harness."""
 
     def __init__(self, params: SupervisorParams, owner: HarnessSupervisor,
-                 sub: harness.SubPath) -> None:
+                 sub: harness_plan.SubPath) -> None:
         super().__init__(params)
         self.owner, self.sub = owner, sub
 
@@ -96,7 +102,7 @@ class SubPathLearning(Supervisor):
         o = self.owner
         done = self.learner.trials - self._done_at_start
         per_trial = (time.monotonic() - self._started) / max(1, done)
-        eta = harness.harness_eta(o.plan, o.state, self.sub.name, trial.index + 1,
+        eta = harness_dir.harness_eta(o.plan, o.state, self.sub.name, trial.index + 1,
                                   self.loop.budget, per_trial)
         rospy.loginfo("harness: sub-path %d/%d %s, trial %d/%d; ETA of the harness %s",
                       self.sub.index + 1, len(o.plan.sub_paths), self.sub.name,
@@ -107,8 +113,8 @@ class HarnessSupervisor:
     """The harness on ROS; see the module docstring."""
 
     def __init__(self, config: str, root: str, base: SupervisorParams, resume: bool) -> None:
-        self.plan = harness.load_plan(config)  # refused before anything moves
-        self.dir = harness.HarnessDir(root, self.plan)
+        self.plan = harness_plan.load_plan(config)  # refused before anything moves
+        self.dir = harness_dir.HarnessDir(root, self.plan)
         self.state = self.dir.begin(resume)  # a finished sub-path's missing best path: refused
         if resume:
             for name, source in self.dir.learned_sources(self.state).items():
@@ -148,7 +154,7 @@ class HarnessSupervisor:
         self._paths.publish(harness_marker_array(
             harness_lines(self.plan, self.dir, self.state, current), highlight))
 
-    def _params(self, sub: harness.SubPath, resume: bool) -> SupervisorParams:
+    def _params(self, sub: harness_plan.SubPath, resume: bool) -> SupervisorParams:
         return replace(self.base, task_file=str(sub.file),
                        run_dir=str(self.dir.run_dir(sub.name)), resume=resume)
 
@@ -171,7 +177,7 @@ class HarnessSupervisor:
         self._call(self._save, f"save state {state}")
         self.built.add(state)
 
-    def start_state(self, sub: harness.SubPath) -> str:
+    def start_state(self, sub: harness_plan.SubPath) -> str:
         """The named state `sub` starts in, built from the learned paths before it."""
         earlier = self.plan.before(sub.name)
         if not earlier:
@@ -187,7 +193,7 @@ class HarnessSupervisor:
             self._save_as(name)
         return name
 
-    def done_state(self, sub: harness.SubPath) -> str:
+    def done_state(self, sub: harness_plan.SubPath) -> str:
         """`sub`'s start state with its learned path executed (fingers still closed)."""
         name = f"harness_{sub.name}_done"
         if name in self.built:
@@ -274,7 +280,7 @@ class HarnessSupervisor:
         best = foot[int(np.argmin(np.linalg.norm(foot - near[:2], axis=1)))]
         return np.array([best[0], best[1], near[2]])
 
-    def enter_start(self, sub: harness.SubPath) -> None:
+    def enter_start(self, sub: harness_plan.SubPath) -> None:
         """The world in `sub`'s start state and (sim) the restores going back to it."""
         if not self.base.sim:
             self.robot_start(sub)
@@ -284,7 +290,7 @@ class HarnessSupervisor:
 
     # --- start states on the robot -------------------------------------------------------
 
-    def robot_start(self, sub: harness.SubPath) -> None:
+    def robot_start(self, sub: harness_plan.SubPath) -> None:
         """The robot in `sub`'s start state: the moves from what this process left, else the
         operator's confirmation (see the module docstring)."""
         moves = harness_start.learning_start_moves(self.plan, sub.name, self.world)
@@ -407,14 +413,14 @@ class HarnessSupervisor:
                           self.plan.cables[cable_index].cable)
         self.world = None  # the final run leaves the board routed
 
-    def _final_cable(self, k: int, cable: harness.CablePlan) -> list[str]:
+    def _final_cable(self, k: int, cable: harness_plan.CablePlan) -> list[str]:
         path = self.dir.cable_path(cable)
         rospy.loginfo("harness: final run, cable %d/%d %s (%d points)", k + 1,
                       len(self.plan.cables), cable.cable, len(path))
         result = self.cell.arm.execute_path(path)
         success = result is not None and result.success
         message = "" if success else ("timeout" if result is None else result.message)
-        insertions = {f"{c}/{clip}": False for c, clip in harness.insertions_due(self.plan, k)}
+        insertions = {f"{c}/{clip}": False for c, clip in harness_plan.insertions_due(self.plan, k)}
         if success:
             self._call(self.cell._release, "release")
             ok, why = self.cell.transit.to_picture(np.asarray(path.positions[-1]), "picture")
@@ -431,14 +437,14 @@ class HarnessSupervisor:
 
     def _check(self, k: int) -> tuple[dict[str, bool], str]:
         response, message = self.cell._mask(new_static=False)
-        due = harness.insertions_due(self.plan, k)
+        due = harness_plan.insertions_due(self.plan, k)
         if response is None:
             return {f"{c}/{clip}": False for c, clip in due}, message
         mask = convert.mask_to_array(response.mask)
-        camera = vision.load_camera_config(self.base.camera_config)
+        camera = clip_check.load_camera_config(self.base.camera_config)
         found = {}
         for c, clip in due:
-            check = vision.insertion_detected(mask, camera.roi(clip), camera.opening_kernel,
+            check = clip_check.insertion_detected(mask, camera.roi(clip), camera.opening_kernel,
                                               camera.min_blob_area)
             found[f"{c}/{clip}"] = bool(check.inserted)
         return found, ""
@@ -477,7 +483,7 @@ def main() -> None:
             rospy.loginfo("harness shut down during learning; resume with resume:=true")
             return
         missed = node.final_run()
-        from harness_learning import harness_report
+        from harness_learning.harness import report as harness_report
 
         harness_report.write_harness_report(root)
     except (RuntimeError, ValueError, OSError, rospy.ROSException) as error:

@@ -2,7 +2,7 @@
 
 Subscribes the controller command topic (trajectory_msgs/JointTrajectory); publishes
 /joint_states and /ft_sensor/wrench (frame ft_sensor) from the spring profile of
-harness_learning.ideal_robot_model. Its controller refuses a command with non-finite values
+harness_learning.robot.ideal_model. Its controller refuses a command with non-finite values
 or whose first point is more than max_start_distance from the arm (logged, the arm goes on).
 Faults are switched with std_srvs/SetBool services ~<fault>, fault in ideal_robot_model.FAULTS:
 drop_wrench, freeze_joint_states, ignore_commands, force_spike, nan_joint_state (NaN in joint
@@ -27,9 +27,10 @@ from std_srvs.srv import SetBool, SetBoolRequest, SetBoolResponse
 from trajectory_msgs.msg import JointTrajectory
 
 from harness_learning import core
-from harness_learning.execution import check_start, quote
-from harness_learning.ideal_robot_model import FAULTS, IdealRobotConfig, TrajectoryFollower
-from harness_learning.robot_config import RobotConfig
+from harness_learning.common.quoting import quote
+from harness_learning.execution.planning import check_start
+from harness_learning.robot.config import RobotConfig
+from harness_learning.robot.ideal_model import FAULTS, IdealRobotConfig, TrajectoryFollower
 from harness_learning.ros import convert
 
 MAX_BACKLOG = 0.5  # [s] longest stall whose samples are published late rather than skipped

@@ -23,21 +23,17 @@ import numpy as np
 import rospy
 
 from harness_learning import core
-from harness_learning.execution import (
-    ForceRecorder,
-    GoalError,
-    Plan,
-    measured_waypoint_times,
-    plan_path,
-    validate_path,
-)
+from harness_learning.execution.force_recording import ForceRecorder
+from harness_learning.execution.planning import Plan, plan_path
+from harness_learning.execution.validation import GoalError, validate_path
+from harness_learning.execution.waypoint_timing import measured_waypoint_times
 from harness_learning.msg import (
     ExecutePathAction,
     ExecutePathFeedback,
     ExecutePathGoal,
     ExecutePathResult,
 )
-from harness_learning.robot_config import RobotConfig
+from harness_learning.robot.config import RobotConfig
 from harness_learning.ros import convert
 from harness_learning.ros.arm_channel import ArmChannel, Execution, Outcome
 from harness_learning.ros.move_to_server import MoveToServer

@@ -2,8 +2,8 @@
 
 Action ~move_to (harness_learning/MoveTo; /learning_server/move_to). A goal names a pose of
 config/robot.yaml `poses:`, or gives joints or a TCP pose. The transit is planned with the core
-planner (harness_learning.transit) from the current /joint_states against the board scene
-(harness_learning.scene), timed under the joint velocity limits, published on the same
+planner (harness_learning.robot.transit) from the current /joint_states against the board scene
+(harness_learning.board.scene), timed under the joint velocity limits, published on the same
 controller command topic as ExecutePath and followed through the node's ArmChannel
 (ros/arm_channel.py): the same cancel, force-limit, non-finite-sample, sensor and joint-state
 timeouts, settle timeout and hold-on-every-stop. The planned TCP path is drawn on
@@ -24,26 +24,23 @@ import rospy
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import MarkerArray
 
-from harness_learning import core, scene
-from harness_learning.execution import (
-    QUATERNION_TOLERANCE,
-    ForceRecorder,
-    GoalError,
-    joint_error,
-    quote,
-    tf2_frame,
-)
+from harness_learning import core
+from harness_learning.board import scene
+from harness_learning.common.quoting import quote
+from harness_learning.common.rotations import pose_matrix
+from harness_learning.execution.force_recording import ForceRecorder
+from harness_learning.execution.planning import joint_error
+from harness_learning.execution.validation import QUATERNION_TOLERANCE, GoalError, tf2_frame
 from harness_learning.msg import MoveToAction, MoveToFeedback, MoveToGoal, MoveToResult
-from harness_learning.ros import convert
-from harness_learning.ros.arm_channel import ArmChannel, Execution
-from harness_learning.ros.path_markers import line_strip
-from harness_learning.rotations import pose_matrix
-from harness_learning.transit import (
+from harness_learning.robot.transit import (
     TransitConfig,
     TransitGoal,
     make_planner,
     plan_transit,
 )
+from harness_learning.ros import convert
+from harness_learning.ros.arm_channel import ArmChannel, Execution
+from harness_learning.ros.path_markers import line_strip
 
 MARKER_TOPIC = "/harness/transit"
 MARKER_NS = "transit"

@@ -15,7 +15,7 @@ max_real_time_factor × wall time) and never goes backwards, not even across ~re
 The controller refuses (logging both) a trajectory whose first point lies more than
 max_start_distance from the arm's joints, as ros_control's would.
 
-Reproducible trials (issue 18): ~reset restores the named state and then holds the world
+Reproducible trials: ~reset restores the named state and then holds the world
 still, the clock running, until a trajectory moves the arm (or a grasp, release or board move
 asks for physics; the clock meanwhile at most FROZEN_RTF × wall time): the idle time before a
 trial changes nothing. The trial then runs on its own clock (0 at the trajectory's start,
@@ -63,9 +63,9 @@ from std_srvs.srv import Trigger, TriggerResponse
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from harness_learning.execution import check_start
-from harness_learning.joint_trajectory import TrajectoryFollower
-from harness_learning.robot_config import load_robot_config
+from harness_learning.execution.planning import check_start
+from harness_learning.execution.trajectory_follower import TrajectoryFollower
+from harness_learning.robot.config import load_robot_config
 from harness_learning.ros import convert
 from harness_learning.ros.batch import Batch, Rates, every
 from harness_learning.ros.path_markers import line_strip

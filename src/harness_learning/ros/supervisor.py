@@ -1,8 +1,8 @@
 """supervisor: learns one sub-path with an ask/tell learner (thesis Algorithm 3, DESIGN.md
-"The learning loop"): the ROS wiring of harness_learning.learning_loop.
+"The learning loop"): the ROS wiring of harness_learning.learning.loop.
 
 The node reads its parameters once (:class:`SupervisorParams`), builds or resumes the learner
-from the run directory (:func:`~harness_learning.learning_loop.start_learner`), builds the
+from the run directory (:func:`~harness_learning.learning.loop.start_learner`), builds the
 cell — :class:`~harness_learning.ros.cells.SimCell` (sim) or
 :class:`~harness_learning.ros.cells.RobotCell`, with MoveTo or straight transit moves
 (use_move_to), realigned with the board (realign), recording a rosbag per trial (record) —
@@ -28,15 +28,10 @@ from typing import Any
 import rospy
 from visualization_msgs.msg import MarkerArray
 
-from harness_learning import path as hl_path
-from harness_learning.learners import load_learner_config
-from harness_learning.learning_loop import LearningLoop, Trial, start_learner
-from harness_learning.memory import RunMemory
-from harness_learning.ros.arm_client import ArmClient
-from harness_learning.ros.cells import MoveToTransit, RobotCell, RosCell, SimCell, StraightTransit
-from harness_learning.ros.path_markers import paths_marker_array
-from harness_learning.ros.supervisor_params import SupervisorParams
-from harness_learning.trial_log import (
+from harness_learning.learning.learners import load_learner_config
+from harness_learning.learning.loop import LearningLoop, Trial, start_learner
+from harness_learning.learning.memory import RunMemory
+from harness_learning.learning.trial_log import (
     TrialClock,
     best_score,
     evaluation_line,
@@ -45,7 +40,12 @@ from harness_learning.trial_log import (
     stop_line,
     trial_line,
 )
-from harness_learning.warm_start import load_warm_start, start_warm_learner
+from harness_learning.learning.warm_start import load_warm_start, start_warm_learner
+from harness_learning.ros.arm_client import ArmClient
+from harness_learning.ros.cells import MoveToTransit, RobotCell, RosCell, SimCell, StraightTransit
+from harness_learning.ros.path_markers import paths_marker_array
+from harness_learning.ros.supervisor_params import SupervisorParams
+from harness_learning.tasks import path as hl_path
 
 __all__ = ["Supervisor", "SupervisorParams", "build_cell", "main"]
 
@@ -144,7 +144,7 @@ class Supervisor:
         return reasons
 
     def write_report(self) -> None:
-        from harness_learning import report
+        from harness_learning.learning import report
 
         report.write_report(self.params.run_dir)
 

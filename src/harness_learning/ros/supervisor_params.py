@@ -11,8 +11,8 @@ from typing import Any
 
 import rospy
 
-from harness_learning.learners.config import LEARNER_KINDS
-from harness_learning.quoting import quote_repr
+from harness_learning.common.quoting import quote_repr
+from harness_learning.learning.learners.config import LEARNER_KINDS
 
 BAG_TOPICS = ("/ft_sensor/wrench", "/contact_force", "/joint_states", "/camera_node/mask")
 
@@ -28,7 +28,7 @@ class SupervisorParams:
     report's rows; 0: none); resume: continue the run
     in run_dir; warm_start: a run directory of the same task (e.g. learn_offline's) whose best
     path (the GA: its elite paths) and final search step × warm_start_factor a new run
-    starts from ("" : none; ignored on resume; harness_learning.warm_start); sim: the
+    starts from ("" : none; ignored on resume; harness_learning.learning.warm_start); sim: the
     simulation cell (restore by reset_service) else the robot cell (restore by the robot
     restore path and grasp_service);
     lift [m]: rise above the end before the picture move; move_speed [m/s] of the picture and

@@ -21,7 +21,7 @@ from pathlib import Path
 import rosbag
 import rospy
 
-from harness_learning.memory import fsync_path
+from harness_learning.learning.memory import fsync_path
 
 DIGITS = 4  # trial_NNNN.bag
 

@@ -1,6 +1,6 @@
 """Typed configuration of the simulated harness board (config/board.yaml), validated at load.
 
-The board's objects (area, connector blocks, clips, cables) are harness_learning.board's; this
+The board's objects (area, connector blocks, clips, cables) are board.layout's; this
 module adds the physics sections (contact, fingers, sensor, cameras) and the tool.
 
 Frames: every position is in the board frame, which coincides with panda_link0 while the board
@@ -17,7 +17,7 @@ from typing import Any
 
 import yaml
 
-from harness_learning.board import (  # noqa: F401  (board types re-exported for sim importers)
+from harness_learning.board.layout import (  # noqa: F401  (board types re-exported for sim importers)
     Board,
     BoardArea,
     BoardConfigError,
@@ -26,10 +26,10 @@ from harness_learning.board import (  # noqa: F401  (board types re-exported for
     board_from_dict,
     default_board_yaml,
 )
-from harness_learning.board import number as _num
-from harness_learning.board import positive as _pos
-from harness_learning.board import require as _get
-from harness_learning.board import vector as _vec
+from harness_learning.board.layout import number as _num
+from harness_learning.board.layout import positive as _pos
+from harness_learning.board.layout import require as _get
+from harness_learning.board.layout import vector as _vec
 
 
 @dataclass(frozen=True)
@@ -98,7 +98,7 @@ class CameraConfig:
 
 @dataclass(frozen=True)
 class BoardConfig(Board):
-    """The board's objects (area, cables, clips; harness_learning.board.Board) and the physics
+    """The board's objects (area, cables, clips; board.layout.Board) and the physics
     the simulation adds to them."""
 
     contact: ContactConfig
@@ -114,7 +114,7 @@ class BoardConfig(Board):
 
 def board_config_from_dict(raw: dict) -> BoardConfig:
     """Build and validate a BoardConfig from the parsed YAML mapping: the board's objects
-    (harness_learning.board) and the simulation's physics sections."""
+    (harness_learning.board.layout) and the simulation's physics sections."""
     board = board_from_dict(raw)
     ct = _get(raw, "contact", "board.yaml")
     w = "contact"

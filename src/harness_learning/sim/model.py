@@ -25,7 +25,7 @@ import math
 import mujoco
 import numpy as np
 
-from harness_learning.robot_config import ToolConfig
+from harness_learning.robot.config import ToolConfig
 
 from .config import BoardConfig, CableConfig, ClipConfig, ContactConfig
 from .textures import board_texture, png_bytes

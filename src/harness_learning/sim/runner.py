@@ -6,7 +6,7 @@ resampling, `measured_waypoint_times`), done directly on a `World`: the arm foll
 through the controller's `TrajectoryFollower` and `ArmTracking`, the F/T sensor is read at its
 sample rate. The runner and sim_node give the same trial from the same state.
 
-Reproducible trials (issue 18): a trial depends only on the world state it starts from and its
+Reproducible trials: a trial depends only on the world state it starts from and its
 noise seed. The follower runs on the trial's own clock (0 at its start, k·dt after k steps),
 so the world clock's reading never enters the arithmetic; a restored state holds everything
 that moves (harness_learning.sim.state); `noise_seed` restarts the sensor noise stream.
@@ -31,22 +31,16 @@ from typing import Any
 import numpy as np
 
 from harness_learning import core
-from harness_learning import path as hl_path
-from harness_learning.execution import (
-    ForceRecorder,
-    GoalError,
-    PathRequest,
-    Plan,
-    measured_waypoint_times,
-    plan_path,
-    tare_bias,
-    validate_path,
-)
-from harness_learning.joint_trajectory import TrajectoryFollower
-from harness_learning.robot_config import RobotConfig
-from harness_learning.robot_description import panda_kinematics
-from harness_learning.rotations import quaternion_from_axis_angle, quaternion_multiply
+from harness_learning.common.rotations import quaternion_from_axis_angle, quaternion_multiply
+from harness_learning.execution.force_recording import ForceRecorder, tare_bias
+from harness_learning.execution.planning import Plan, plan_path
+from harness_learning.execution.trajectory_follower import TrajectoryFollower
+from harness_learning.execution.validation import GoalError, PathRequest, validate_path
+from harness_learning.execution.waypoint_timing import measured_waypoint_times
+from harness_learning.robot.config import RobotConfig
+from harness_learning.robot.description import panda_kinematics
 from harness_learning.sim.tasks import check_task
+from harness_learning.tasks import path as hl_path
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[3]
 TASKS_DIR = PACKAGE_ROOT / "config" / "tasks"

@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from harness_learning import path as hl_path
-from harness_learning.quoting import quote_repr
+from harness_learning.common.quoting import quote_repr
+from harness_learning.tasks import path as hl_path
 
 from .config import BoardConfig
 
@@ -44,7 +44,7 @@ def distance_to_axis(board: BoardConfig, cable: str, point: np.ndarray) -> float
 
 
 def check_task(task: Any, board: BoardConfig, task_named: Callable[[str], Any]) -> None:
-    """Refuse `task` (a harness_learning.path.Task) that does not fit the board: unknown cable
+    """Refuse `task` (a harness_learning.tasks.path.Task) that does not fit the board: unknown cable
     or clip; a first sub-path whose start is not on its bundle's axis; a second sub-path
     (initial_state "<t>_done" of a task t with the same cable) whose start is not t's end.
     task_named(name) gives the task called name (for the previous sub-path)."""

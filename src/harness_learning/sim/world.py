@@ -17,8 +17,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from harness_learning.robot_config import RobotConfig, default_robot_config, load_robot_config
-from harness_learning.rotations import matrix_to_quaternion, rotation_z, to_wxyz
+from harness_learning.common.rotations import matrix_to_quaternion, rotation_z, to_wxyz
+from harness_learning.robot.config import RobotConfig, default_robot_config, load_robot_config
 
 from .config import BoardConfig, load_board_config
 from .fingers import Fingers, GraspResult
@@ -42,7 +42,7 @@ class World:
         self.robot = robot or default_robot_config()  # config/robot.yaml, read once
         self.tool = self.robot.tool
         if kinematics is None:  # configured by robot.yaml's kinematics (IK budget, steps)
-            from harness_learning.robot_description import panda_kinematics
+            from harness_learning.robot.description import panda_kinematics
             kinematics = panda_kinematics(self.robot)
         self.kinematics = kinematics
         self.model, self.xml = build_model(board, self.tool)

@@ -16,7 +16,7 @@ from typing import Any
 
 import yaml
 
-from harness_learning.quoting import quote, quote_repr
+from harness_learning.common.quoting import quote, quote_repr
 
 #: The +30 % perturbation of the issue's sim-to-real stand-in (pad friction, bundle stiffness,
 #: board friction).

@@ -5,7 +5,7 @@
 
 What harness.launch (harness_learning.ros.harness_supervisor) does, with the offline loop
 (:class:`~harness_learning.sim.offline.learn.OfflineLearning`, its worker processes) and the
-same bookkeeping (:class:`harness_learning.harness.HarnessDir`): DIR has harness.launch's
+same bookkeeping (:class:`harness_learning.harness.directory.HarnessDir`): DIR has harness.launch's
 layout (harness.yaml, harness_state.json, DIR/<task>/ in learn.launch's format,
 final/final.jsonl, report.md), so ``rosrun harness_learning report DIR`` and a resume (either
 command's) work on it.
@@ -21,7 +21,7 @@ at its start, Runner.approach_and_grasp — how that corresponds to the ROS supe
 release / MoveTo / down / grasp is in Runner.prepare's docstring). So the task files' chain must
 be the plan's order: each sub-path's ``initial_state`` the previous sub-path's ``_done`` (the
 first: none), else the harness is refused naming the file and field. A progress line per trial
-names the sub-path, the trial and the ETA of the whole harness (harness.harness_eta).
+names the sub-path, the trial and the ETA of the whole harness (harness_dir.harness_eta).
 
 The final run, in this process' own world: from the harness start (the first sub-path's start
 state), each cable's two learned sub-paths joined (HarnessDir.cable_path) executed as one
@@ -51,9 +51,11 @@ from typing import Any
 
 import numpy as np
 
-from harness_learning import harness
-from harness_learning.learners import load_learner_config
-from harness_learning.learning_loop import Trial
+from harness_learning.harness import directory as harness_dir
+from harness_learning.harness import plan as harness_plan
+from harness_learning.learning.learners import load_learner_config
+from harness_learning.learning.loop import Trial
+from harness_learning.learning.trial_log import TrialClock, stop_line
 from harness_learning.sim.offline import learn
 from harness_learning.sim.offline.learn import (
     OfflineLearning,
@@ -62,7 +64,6 @@ from harness_learning.sim.offline.learn import (
     make_pool,
 )
 from harness_learning.sim.offline.world_cell import SETTLE_TIME, WorldSpec, trial_noise_seed
-from harness_learning.trial_log import TrialClock, stop_line
 
 FINAL_TRIAL_INDEX = 500_000  # final-run cable k: the noise of trial FINAL_TRIAL_INDEX + k
 PATH_SETTLE = 0.2  # [s] holding the path's last point before the release (Runner.run_task's)
@@ -79,7 +80,7 @@ class OfflineSubPath(OfflineLearning):
     paths before it leave, with a progress line for the whole harness."""
 
     def __init__(self, args: argparse.Namespace, owner: OfflineHarness,
-                 sub: harness.SubPath) -> None:
+                 sub: harness_plan.SubPath) -> None:
         self.owner, self.sub = owner, sub
         super().__init__(args, owner.done_paths(sub))
         # the runner's names (<task>_start, <task>_done), the task files of the plan
@@ -93,7 +94,7 @@ class OfflineSubPath(OfflineLearning):
         done = self.learner.trials - self._done_at_start
         per_trial = (time.monotonic() - self._started) / max(1, done)
         budget = self.learner.config.budget
-        eta = harness.harness_eta(o.plan, o.state, self.sub.name, trial.index + 1, budget,
+        eta = harness_dir.harness_eta(o.plan, o.state, self.sub.name, trial.index + 1, budget,
                                   per_trial)
         print(f"harness: sub-path {self.sub.index + 1}/{len(o.plan.sub_paths)} "
               f"{self.sub.name}, trial {trial.index + 1}/{budget}; ETA of the harness "
@@ -113,11 +114,11 @@ class OfflineHarness:
                 raise ValueError(f"{flag} {value!r} does not go with --harness (the harness "
                                  "config names the tasks; each starts from its initial path)")
         self.args = args
-        self.plan = harness.load_plan(args.harness_config)  # refused before anything moves
+        self.plan = harness_plan.load_plan(args.harness_config)  # refused before anything moves
         _check_chain(self.plan)
         WorldSpec(str(args.board), self.plan.names[0],
                   board_overrides=tuple(args.board_override)).board()  # a bad board: refused
-        self.dir = harness.HarnessDir(args.run_dir, self.plan)
+        self.dir = harness_dir.HarnessDir(args.run_dir, self.plan)
         self.state = self.dir.begin(args.resume)
         self.seed = load_learner_config(args.learner_config,
                                         seed=None if args.seed < 0 else args.seed).seed
@@ -127,11 +128,11 @@ class OfflineHarness:
         """True once this call's trials reach --stop-after (0: never)."""
         return 0 < self.args.stop_after <= self.trials_run
 
-    def done_paths(self, sub: harness.SubPath) -> dict[str, np.ndarray]:
+    def done_paths(self, sub: harness_plan.SubPath) -> dict[str, np.ndarray]:
         """{task: learned positions (M, 3) [m]} of the sub-paths before `sub`."""
         return {s.name: self.dir.learned_path(s.name).positions for s in self.plan.before(sub.name)}
 
-    def _sub_args(self, sub: harness.SubPath, resume: bool) -> argparse.Namespace:
+    def _sub_args(self, sub: harness_plan.SubPath, resume: bool) -> argparse.Namespace:
         return argparse.Namespace(**{**vars(self.args), "task": sub.name,
                                      "tasks_dir": str(sub.file.parent),
                                      "run_dir": str(self.dir.run_dir(sub.name)),
@@ -166,7 +167,7 @@ class OfflineHarness:
                 if "shutdown" in reasons:
                     return False
                 if not self.args.no_report:
-                    from harness_learning import report
+                    from harness_learning.learning import report
 
                     report.write_report(self.dir.run_dir(sub.name))
                 self.state = self.dir.finish_sub_path(self.state, sub.name, reasons)
@@ -217,7 +218,7 @@ class OfflineHarness:
         result = runner.execute(path.positions, path.orientation, path.speed,
                                 settle=PATH_SETTLE,
                                 noise_seed=trial_noise_seed(self.seed, FINAL_TRIAL_INDEX + k))
-        due = harness.insertions_due(self.plan, k)
+        due = harness_plan.insertions_due(self.plan, k)
         insertions = {f"{c}/{clip}": False for c, clip in due}
         if result.success:
             world.release()
@@ -231,14 +232,14 @@ class OfflineHarness:
                       file=sys.stderr, flush=True)
 
 
-def _check_chain(plan: harness.HarnessPlan) -> None:
+def _check_chain(plan: harness_plan.HarnessPlan) -> None:
     """Each sub-path's initial_state is the previous sub-path's "<task>_done" (the first:
     none): the runner builds a start state from the task file's initial_state."""
     previous = None
     for sub in plan.sub_paths:
         wanted = None if previous is None else f"{previous}_done"
         if sub.task.initial_state != wanted:
-            raise harness.HarnessError(
+            raise harness_plan.HarnessError(
                 f"{sub.file}: initial_state = {sub.task.initial_state!r}, but {plan.source} "
                 f"learns it {'first' if previous is None else 'after ' + previous}: "
                 f"learn_offline --harness needs initial_state = {wanted!r}")
@@ -265,7 +266,7 @@ def run_harness(args: argparse.Namespace) -> int:
     except (KeyboardInterrupt, RuntimeError, ValueError, OSError) as error:
         return ended_by(error, args.run_dir)
     if not args.no_report:
-        from harness_learning import harness_report
+        from harness_learning.harness import report as harness_report
 
         print(f"report written to {harness_report.write_harness_report(args.run_dir)}",
               flush=True)

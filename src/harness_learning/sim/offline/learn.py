@@ -6,7 +6,7 @@
     rosrun harness_learning learn_offline --harness [--harness-config config/harness.yaml] \\
         --run-dir DIR --workers N --budget B --seed S [--resume] [--stop-after K]
 
-``--harness`` (issue 13, :mod:`harness_learning.sim.offline.harness`, whose ``main`` is the
+``--harness`` (:mod:`harness_learning.sim.offline.harness`, whose ``main`` is the
 command's entry point and hands a single task to :func:`main` here): the six sub-paths of
 the harness config learned in order, each from the state the earlier sub-paths' learned paths
 leave, then the final run (each cable's learned sub-paths joined, cable after cable, every
@@ -16,7 +16,7 @@ DIR/<task>/, final/final.jsonl, report.md), so ``rosrun harness_learning report 
 confirmed; 3 when --stop-after stopped it (--resume continues).
 
 The same learner (config/learner.yaml), score, memory and report as the supervisor
-(harness_learning.learning_loop): each generation's open candidates (the learner's ask) are
+(harness_learning.learning.loop): each generation's open candidates (the learner's ask) are
 performed at once by a :class:`~harness_learning.sim.offline.world_cell.WorldCell` in N worker
 processes (or Ray actors), each with its own world in the task's start state, and remembered
 in the learner's order. The run directory has learn.launch's format (task.yaml, trials.jsonl,
@@ -40,18 +40,10 @@ from typing import Any
 
 import numpy as np
 
-from harness_learning import path as hl_path
-from harness_learning.learners import load_learner_config
-from harness_learning.learning_loop import LearningLoop, Trial, start_learner
-from harness_learning.memory import RunMemory
-from harness_learning.sim.offline.pool import WorkerPool
-from harness_learning.sim.offline.world_cell import (
-    WorldCell,
-    WorldSpec,
-    done_paths_spec,
-    setup_worker,
-)
-from harness_learning.trial_log import (
+from harness_learning.learning.learners import load_learner_config
+from harness_learning.learning.loop import LearningLoop, Trial, start_learner
+from harness_learning.learning.memory import RunMemory
+from harness_learning.learning.trial_log import (
     TrialClock,
     best_score,
     evaluation_line,
@@ -60,7 +52,15 @@ from harness_learning.trial_log import (
     stop_line,
     trial_line,
 )
-from harness_learning.warm_start import load_warm_start, start_warm_learner
+from harness_learning.learning.warm_start import load_warm_start, start_warm_learner
+from harness_learning.sim.offline.pool import WorkerPool
+from harness_learning.sim.offline.world_cell import (
+    WorldCell,
+    WorldSpec,
+    done_paths_spec,
+    setup_worker,
+)
+from harness_learning.tasks import path as hl_path
 
 PACKAGE_ROOT = FsPath(__file__).resolve().parents[4]
 CONFIG = PACKAGE_ROOT / "config"
@@ -244,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
         return ended_by(error, args.run_dir)
     print(f"learning stopped: {stop_line(reasons)}; run directory {args.run_dir}", flush=True)
     if not args.no_report:
-        from harness_learning import report
+        from harness_learning.learning import report
 
         report.write_report(args.run_dir)
         print(f"report written to {args.run_dir}", flush=True)

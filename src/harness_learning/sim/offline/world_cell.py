@@ -27,9 +27,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from harness_learning.learning_loop import TrialOutcome
-from harness_learning.path import Path
+from harness_learning.learning.loop import TrialOutcome
 from harness_learning.sim.offline.board_overrides import apply_overrides
+from harness_learning.tasks.path import Path
 
 SETTLE_TIME = 0.3  # [s] of simulated time after the release, before the clip is checked
 NOISE_SEED_STRIDE = 1_000_000  # trial noise seeds of run seed s: s·stride + k
