@@ -39,6 +39,7 @@ from harness_learning.execution.validation import GoalError, PathRequest, valida
 from harness_learning.execution.waypoint_timing import measured_waypoint_times
 from harness_learning.robot.config import RobotConfig
 from harness_learning.robot.description import panda_kinematics
+from harness_learning.sim.fault import SimulationFault
 from harness_learning.sim.tasks import check_task
 from harness_learning.tasks import path as hl_path
 
@@ -179,7 +180,8 @@ class Runner:
         robot.yaml's server.tare is on), the contact force recorded and, above force_limit [N]
         (-1: the server's; None: no stop), the arm stopped where it is and the trial failed.
         settle [s]: extra time holding the last point, not recorded. noise_seed: restart the
-        sensor noise for this trial (None: the stream goes on).
+        sensor noise for this trial (None: the stream goes on). A diverging simulation
+        (sim.fault.SimulationFault) fails the trial with the fault's message.
         """
         config, world = self.config, self.world
         limit = config.force_limit if force_limit == -1.0 else force_limit
@@ -200,17 +202,23 @@ class Runner:
         times, joints = np.zeros(n_steps + 1), np.empty((n_steps + 1, 7))
         joints[0] = world.joint_positions
         message, k = "", 0
-        for k in range(1, n_steps + 1):
-            joints[k] = arm.update(follower.position(k * world.dt), world.dt)
-            world.step(joints[k])
-            times[k] = k * world.dt
-            if record and k % steps_per_sample == 0:
-                failure = recorder.add(world.wrench(), stamp=times[k])
-                if failure:
-                    message = f"{failure} at t = {times[k]:.3f} s"
-                    break
-        if settle > 0.0 and not message:
-            world.step(plan.joints[-1], n=max(1, round(settle / world.dt)))
+        try:
+            for k in range(1, n_steps + 1):
+                joints[k] = arm.update(follower.position(k * world.dt), world.dt)
+                world.step(joints[k])
+                times[k] = k * world.dt
+                if record and k % steps_per_sample == 0:
+                    failure = recorder.add(world.wrench(), stamp=times[k])
+                    if failure:
+                        message = f"{failure} at t = {times[k]:.3f} s"
+                        break
+            if settle > 0.0 and not message:
+                world.step(plan.joints[-1], n=max(1, round(settle / world.dt)))
+        except SimulationFault as fault:
+            # A failed trial, not a crash of the learning run; the world stays faulted (every
+            # step raises) until the next trial restores its start state.
+            return RunResult(False, str(fault), np.zeros(0), recorder.forces, times[k],
+                             np.zeros(0), bias)
         raw_forces = recorder.forces
         passed = measured_waypoint_times(times[:k + 1], joints[:k + 1],
                                          plan.joints[plan.waypoint_indices])

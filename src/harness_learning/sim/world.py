@@ -6,6 +6,8 @@ The arm is kinematic: a mocap body follows FK of the commanded joints exactly an
 hand (flange, sensor and the child "fingers") along through a stiff weld, so that the fingers
 are a moving body whose contacts carry friction. Grasp "friction" (default): two sprung pads
 squeeze the bundle and the bundle slides through them (thesis ch. 2.4); grasp "weld": glued.
+Every physics step goes through `_advance`, which checks MuJoCo's warning counters after it
+(sim.fault): a diverging simulation raises SimulationFault instead of being silently reset.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from harness_learning.common.rotations import matrix_to_quaternion, rotation_z, 
 from harness_learning.robot.config import RobotConfig, default_robot_config, load_robot_config
 
 from .config import BoardConfig, load_board_config
+from .fault import DivergenceGuard, SimulationFault, finite_state
 from .fingers import Fingers, GraspResult
 from .model import build_model, cable_body_names, clip_lip_length, clip_top
 from .state import WorldState, capture_state, restore_state
@@ -47,6 +50,8 @@ class World:
         self.kinematics = kinematics
         self.model, self.xml = build_model(board, self.tool)
         self.data = mujoco.MjData(self.model)
+        self._guard = DivergenceGuard(self.model, self.data)
+        self.steps = 0  # physics steps taken by this world (SimulationFault.step counts them)
         self.noise = noise
         self._rng = np.random.default_rng(seed)
         s = board.sensor
@@ -127,22 +132,46 @@ class World:
         if n < 1:
             raise ValueError(f"n = {n}: at least one step")
         T = self._flange_pose(q)
-        p0 = self.data.mocap_pos[self._mocap].copy()
-        q0 = self.data.mocap_quat[self._mocap].copy()
+        d = self.data
+        p0 = d.mocap_pos[self._mocap].copy()
+        q0 = d.mocap_quat[self._mocap].copy()
         q1 = _mat_to_quat(T[:3, :3])
         if np.dot(q0, q1) < 0:
             q1 = -q1
-        for i in range(1, n + 1):
-            s = i / n
-            self.data.mocap_pos[self._mocap] = (1 - s) * p0 + s * T[:3, 3]
-            quat = (1 - s) * q0 + s * q1
-            self.data.mocap_quat[self._mocap] = quat / np.linalg.norm(quat)
-            mujoco.mj_step(self.model, self.data)
+        if n == 1:  # the runner's case: one step to the new pose
+            d.mocap_pos[self._mocap] = T[:3, 3]
+            d.mocap_quat[self._mocap] = q1 / np.linalg.norm(q1)
+            self._advance(1)
+        else:
+            def move(i: int) -> None:
+                s = i / n
+                d.mocap_pos[self._mocap] = (1 - s) * p0 + s * T[:3, 3]
+                quat = (1 - s) * q0 + s * q1
+                d.mocap_quat[self._mocap] = quat / np.linalg.norm(quat)
+            self._advance(n, move)
         self._q = q
 
     def _settle(self, seconds: float) -> None:
-        for _ in range(round(seconds / self.dt)):
-            mujoco.mj_step(self.model, self.data)
+        self._advance(round(seconds / self.dt))
+
+    def _advance(self, n: int, before_step: Any = None) -> None:
+        """n physics steps (before_step(i), i = 1 … n, runs before step i), each checked by the
+        divergence guard: SimulationFault when MuJoCo warned of a bad state or a full arena
+        (the world then stays as MuJoCo left it until a state is restored)."""
+        m, d, guard = self.model, self.data, self._guard
+        t0, dt = d.time, m.opt.timestep
+        if guard.fault is not None:
+            raise guard.refusal(self.steps + 1, t0)
+        for i in range(1, n + 1):
+            if before_step is not None:
+                before_step(i)
+            mujoco.mj_step(m, d)
+            if guard.changed():
+                fault = guard.check(self.steps + i, t0 + (i - 1) * dt)
+                if fault is not None:
+                    self.steps += i
+                    raise fault
+        self.steps += n
 
     # ---- sensing ------------------------------------------------------------------------
     def _raw_wrench(self) -> np.ndarray:
@@ -288,7 +317,14 @@ class World:
 
     # ---- states -------------------------------------------------------------------------
     def save_state(self, name: str) -> None:
-        """Remember the whole physical state (cables, lips, fingers, grasp) under name."""
+        """Remember the whole physical state (cables, lips, fingers, grasp) under name.
+        SimulationFault if the world faulted and was not restored since, or its state is not
+        finite: a saved state is one that can be stepped from."""
+        if self._guard.fault is not None:
+            raise self._guard.refusal(self.steps, self.time)
+        if not finite_state(self.data):
+            raise SimulationFault("non-finite state", self.steps, self.time,
+                                  f"not saving state {name!r}")
         self._states[name] = capture_state(self)
 
     def restore_state(self, name: str) -> None:
@@ -297,6 +333,7 @@ class World:
         restore_state(self, self._states[name])
         self.fingers.configure(self.grasped)
         mujoco.mj_forward(self.model, self.data)
+        self._guard.rearm()  # restore_state zeroed MuJoCo's warning counters
 
     def reset(self, name: str | None = None) -> None:
         """Restore the initial state, or the named one."""
