@@ -14,7 +14,9 @@ A trial line holds ``trial`` (0-based index), ``generation``, ``score_kind``, ``
 (path, success, insertion, forces [N], score, waypoint_samples, duration [s], message, timing),
 then the cell's extra fields of that trial (e.g. ``bias`` {"force": [N] ×3, "torque": [N m]
 ×3} of the sensor tare, ``bag`` the trial's rosbag relative to RUN_DIR, ``server_lost`` the
-times the trial was stopped unscored and run again because the action server was lost).
+times the trial was stopped unscored and run again because the action server was lost,
+``simulation_faults`` the runs of it that a diverging simulation ended, ``failure``
+"simulation fault" when all of them did).
 
 Resuming reads the checkpoint and every trial; the trials that finished after the checkpoint
 (index >= checkpoint["trials"]) are told to the restored learner, so no finished trial is lost
@@ -36,6 +38,9 @@ from harness_learning.learning.learners.base import Learner, TrialResult
 from harness_learning.tasks.path import Path, Task, load_task, save_task
 
 CHECKPOINT_VERSION = 1
+#: The ``failure`` of a trial line whose every run the simulated physics ruined (the cell's
+#: field; a real trial's failures are the result's message): not the path's force or insertion.
+SIMULATION_FAULT = "simulation fault"
 # A trial line's own fields; any other field is one of the cell's extras.
 LINE_FIELDS = frozenset({"trial", "generation", "score_kind", "wall_time",
                          *(f.name for f in fields(TrialResult))})

@@ -29,7 +29,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from harness_learning.learning import scoring
-from harness_learning.learning.memory import RunMemory, TrialRecord
+from harness_learning.learning.memory import SIMULATION_FAULT, RunMemory, TrialRecord
 from harness_learning.tasks.path import Path
 
 INITIAL_COLOUR, EXPLORED_COLOUR, FINAL_COLOUR = "#d62728", "#9a9a9a", "#2ca02c"
@@ -76,6 +76,14 @@ class RunSummary:
     best: PathRuns
     learning_time: float  # [s] from the first trial's start to the last trial's end
     evaluated: bool = False  # initial and best are the evaluation runs after learning
+
+    @property
+    def simulation_faults(self) -> tuple[int, int]:
+        """(trials that a simulation fault ended, trials re-run after one): the cell's
+        ``failure`` and ``simulation_faults`` fields; never a force limit or an insertion."""
+        ended = sum(1 for t in self.trials if t.extra.get("failure") == SIMULATION_FAULT)
+        rerun = sum(1 for t in self.trials if t.extra.get("simulation_faults"))
+        return ended, rerun
 
     @property
     def successes(self) -> list[TrialRecord]:
@@ -305,6 +313,8 @@ def write_report(run_dir: str | FsPath, out_dir: str | FsPath | None = None) -> 
         f"Run directory: `{memory.run_dir}`  ", f"Score function: `{kind}`  ",
         f"Trials: {len(s.trials)} ({len(s.successes)} successful, "
         f"{len(s.trials) - len(s.successes)} failed) in {gens} generations  ",
+        "Simulation faults: {} trials ended by one, {} re-run after one  ".format(
+            *s.simulation_faults),
         f"|score| lowered by {reduction:.1f} % (initial {s_init:.4g}, result {s_best:.4g}, "
         f"means over successful runs"
         + (" of the evaluation after learning)" if s.evaluated else " during learning)"), "",

@@ -42,7 +42,7 @@ import numpy as np
 
 from harness_learning.learning.learners import load_learner_config
 from harness_learning.learning.loop import LearningLoop, Trial, start_learner
-from harness_learning.learning.memory import RunMemory
+from harness_learning.learning.memory import SIMULATION_FAULT, RunMemory
 from harness_learning.learning.trial_log import (
     TrialClock,
     best_score,
@@ -199,6 +199,14 @@ class OfflineLearning:
         return reasons
 
 
+def fault_line(run_dir: str) -> str:
+    """How many trials of the run a diverging simulation touched (re-run, or ended)."""
+    trials = RunMemory(run_dir).read_trials(repair=False)
+    ended = sum(1 for t in trials if t.extra.get("failure") == SIMULATION_FAULT)
+    rerun = sum(1 for t in trials if t.extra.get("simulation_faults"))
+    return f"simulation faults: {rerun} trials re-run after one, {ended} ended by one"
+
+
 def ended_by(error: BaseException, run_dir: str) -> int:
     """The message and exit status of a run that `error` ended: 130 for Ctrl-C (the finished
     trials are kept, --resume continues), 1 for anything else."""
@@ -243,6 +251,7 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyboardInterrupt, RuntimeError, ValueError, OSError) as error:
         return ended_by(error, args.run_dir)
     print(f"learning stopped: {stop_line(reasons)}; run directory {args.run_dir}", flush=True)
+    print(fault_line(args.run_dir), flush=True)
     if not args.no_report:
         from harness_learning.learning import report
 

@@ -9,6 +9,11 @@ the trial's noise seed, the bundle is released and left to settle, the insertion
 world's ground truth ``cable_in_clip`` (the simulated camera's mask is not rendered), and the
 start state is restored.
 
+A diverging simulation (sim.fault.SimulationFault) is never the path's result: the start state
+is restored and the trial run once more with the same noise seed; a second fault ends it as a
+failed trial whose line in trials.jsonl says ``"failure": "simulation fault"`` (and
+``"simulation_faults"``: how many of its runs faulted, also when the re-run went through).
+
 Worker-count independence: trial k of a run gets the noise seed
 :func:`trial_noise_seed` (run seed, k), whichever worker performs it, and every worker's
 start state is built the same way from a fresh world; :class:`WorldCell.perform_batch`
@@ -28,10 +33,12 @@ import numpy as np
 import yaml
 
 from harness_learning.learning.loop import TrialOutcome
+from harness_learning.learning.memory import SIMULATION_FAULT
 from harness_learning.sim.offline.board_overrides import apply_overrides
 from harness_learning.tasks.path import Path
 
 SETTLE_TIME = 0.3  # [s] of simulated time after the release, before the clip is checked
+FAULT_RUNS = 2  # runs of a trial whose simulation faults: the first and one re-run
 NOISE_SEED_STRIDE = 1_000_000  # trial noise seeds of run seed s: s·stride + k
 
 
@@ -127,38 +134,80 @@ def setup_worker(spec: WorldSpec) -> None:
     _Worker.spec, _Worker.runner = spec, runner
 
 
+@dataclass(frozen=True)
+class _Run:
+    """One run of a trial from the start state: the runner's result, the insertion, why it
+    failed, its laps [s] (execute, picture), and the simulation fault's text if one ended it."""
+
+    result: Any
+    inserted: bool
+    message: str
+    laps: dict[str, float]
+    fault: str = ""
+
+
+def _run_once(job: TrialJob) -> _Run:
+    """One run of the job's path from the world's current (start) state."""
+    from harness_learning.sim.fault import SimulationFault
+
+    runner = _Worker.runner
+    world = runner.world
+    task = runner.task(job.spec.task)
+    t0 = time.monotonic()
+    try:
+        result = runner.run_task(job.spec.task, np.asarray(job.positions, dtype=float),
+                                 noise_seed=job.noise_seed)
+    except SimulationFault as error:  # outside the motion (the tare's rest, a transit)
+        return _Run(None, False, str(error), {"execute": time.monotonic() - t0}, str(error))
+    t1 = time.monotonic()
+    if not result.success:
+        fault = result.message if result.message.startswith(SIMULATION_FAULT) else ""
+        return _Run(result, False, f"execute failed: {result.message}", {"execute": t1 - t0},
+                    fault)
+    try:
+        if world.grasped is not None:
+            world.release()
+        world.step(world.joint_positions, n=max(1, round(SETTLE_TIME / world.dt)))
+    except SimulationFault as error:
+        return _Run(result, False, str(error), {"execute": t1 - t0}, str(error))
+    inserted = bool(world.cable_in_clip(task.cable, task.clip))
+    return _Run(result, inserted, "" if inserted else f"not inserted in {task.clip}",
+                {"execute": t1 - t0, "picture": time.monotonic() - t1})
+
+
 def world_trial(job: TrialJob) -> TrialOutcome:
     """One trial in this process' world (see the module docstring)."""
     if _Worker.spec != job.spec:
         setup_worker(job.spec)
     runner = _Worker.runner
-    world = runner.world
-    task = runner.task(job.spec.task)
-    t0, cpu0 = time.monotonic(), time.process_time()
-    result = runner.run_task(job.spec.task, np.asarray(job.positions, dtype=float),
-                             noise_seed=job.noise_seed)
-    t1 = time.monotonic()
-    inserted, message = False, ("" if result.success else f"execute failed: {result.message}")
-    if result.success:
-        if world.grasped is not None:
-            world.release()
-        world.step(world.joint_positions, n=max(1, round(SETTLE_TIME / world.dt)))
-        inserted = bool(world.cable_in_clip(task.cable, task.clip))
-        message = "" if inserted else f"not inserted in {task.clip}"
-    t2 = time.monotonic()
-    runner.prepare(job.spec.task)  # back to the start state
+    cpu0 = time.process_time()
+    faults = 0
+    for _ in range(FAULT_RUNS):
+        run = _run_once(job)
+        t2 = time.monotonic()
+        runner.prepare(job.spec.task)  # back to the start state: no half-reset world stays
+        if not run.fault:
+            break
+        faults += 1
+    laps = {**run.laps, "restore": time.monotonic() - t2}
+    extra: dict[str, Any] = {"noise_seed": job.noise_seed, "worker": os.getpid(),
+                             "worker_cpu": time.process_time() - cpu0}
+    if faults:
+        extra["simulation_faults"] = faults
+    if run.fault:  # every run faulted: a failed trial of its own category
+        extra["failure"] = SIMULATION_FAULT
+        return TrialOutcome(success=False, insertion=False, message=run.fault, timing=laps,
+                            extra=extra)
+    result = run.result
     times = np.asarray(result.waypoint_times, dtype=float)
     bias = np.asarray(result.bias, dtype=float)
+    extra["bias"] = {"force": bias[:3].tolist(), "torque": bias[3:].tolist()}
     return TrialOutcome(
-        success=bool(result.success), insertion=inserted,
+        success=bool(result.success), insertion=run.inserted,
         forces=np.asarray(result.forces if result.success else [], dtype=float),
         duration=float(result.duration),
         waypoint_times=times if times.size == len(job.positions) and result.success else None,
-        message=message,
-        timing={"execute": t1 - t0, "picture": t2 - t1, "restore": time.monotonic() - t2},
-        extra={"noise_seed": job.noise_seed, "worker": os.getpid(),
-               "worker_cpu": time.process_time() - cpu0,
-               "bias": {"force": bias[:3].tolist(), "torque": bias[3:].tolist()}})
+        message=run.message, timing=laps, extra=extra)
 
 
 class WorldCell:
