@@ -197,3 +197,49 @@ def _serialised(msg) -> bytes:
     buffer = io.BytesIO()
     msg.serialize(buffer)
     return buffer.getvalue()
+
+
+class TextRecorder:
+    """Stands in for the fault publisher: keeps each message's text."""
+
+    def __init__(self) -> None:
+        self.texts: list[str] = []
+
+    def get_num_connections(self) -> int:
+        return 1
+
+    def publish(self, msg) -> None:
+        self.texts.append(msg.data)
+
+
+def test_a_diverging_step_restores_the_start_state_and_reports_the_simulation_fault(node):
+    world = node.world
+    node.reset_world("")
+    start_cable, start_q = world.cable_points("spc"), world.joint_positions
+    node.fault_pub = faults = TextRecorder()
+    q = world.joint_positions
+    node.command(world.time, np.array([0.0, 0.5]),
+                 np.vstack([q, q + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.2])]))
+    for _ in range(50):
+        node.step_once()
+    world.data.xfrc_applied[world._cables["spc"][6], :3] = [0.0, 0.0, 1e12]  # a real blow-up
+    try:
+        for _ in range(5):
+            node.step_once()
+    finally:
+        world.data.xfrc_applied[:] = 0.0
+    assert len(faults.texts) == 1, faults.texts
+    text = faults.texts[0]
+    assert text.startswith("simulation fault: mjWARN_BADQACC") and "in sim_node" in text
+    assert "restored the start state of task 'spc1'" in text
+    # The world is the start state again, held still; nothing of the blow-up is left.
+    np.testing.assert_allclose(world.cable_points("spc"), start_cable, atol=1e-9)
+    np.testing.assert_allclose(world.joint_positions, start_q, atol=1e-12)
+    assert np.isfinite(world.data.qvel).all()
+    # The next motion runs normally.
+    node.command(world.time, np.array([0.0, 0.5]),
+                 np.vstack([start_q, start_q + np.array([0.0] * 6 + [0.2])]))
+    for _ in range(1500):
+        node.step_once()
+    assert len(faults.texts) == 1
+    assert world.joint_positions[6] == pytest.approx(start_q[6] + 0.2, abs=1e-3)

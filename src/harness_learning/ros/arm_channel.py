@@ -30,6 +30,7 @@ each other's state again.)
 from __future__ import annotations
 
 import io
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -41,6 +42,7 @@ import rospy
 import tf2_ros
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from harness_learning.common.quoting import quote
@@ -72,6 +74,7 @@ from harness_learning.ros import convert
 
 JOINT_TOPIC = "/joint_states"
 WRENCH_TOPIC = "/ft_sensor/wrench"
+SIMULATION_FAULT_TOPIC = "/sim_node/fault"  # std_msgs/String: the simulated physics diverged
 # [messages] each stream's subscriber queue: rospy drops the oldest of a burst beyond it, and a
 # stall of this process (a loaded machine) delivers one; 1 s of either stream at 1 kHz.
 STREAM_QUEUE = 1000
@@ -132,6 +135,9 @@ class ArmChannel:
                          tcp_nodelay=True)
         rospy.Subscriber(WRENCH_TOPIC, WrenchStamped, self._on_wrench, queue_size=STREAM_QUEUE,
                          tcp_nodelay=True)
+        # The simulation's divergence reports (sim_node's ~fault; none on the robot).
+        rospy.Subscriber(rospy.get_param("~simulation_fault_topic", SIMULATION_FAULT_TOPIC),
+                         String, self._on_simulation_fault, queue_size=10)
 
     def _new_publisher(self) -> rospy.Publisher:
         return rospy.Publisher(self.config.command_topic, JointTrajectory, queue_size=10)
@@ -187,6 +193,17 @@ class ArmChannel:
             failure = execution.recorder.add(wrench, stamp)
             if failure is not None:  # the stop is the instant that wrench was measured
                 self._fault_locked(execution, failure, now, stop=stamp)
+
+    def _on_simulation_fault(self, msg: String) -> None:
+        """The simulation diverged and restored its start state: the running motion fails
+        with a message that names the simulation (the arm held at once)."""
+        now = rospy.get_rostime().to_sec()
+        with self._lock:
+            execution = self._execution
+            if execution is not None:
+                text = msg.data if msg.data.startswith("simulation fault") else (
+                    f"simulation fault: {msg.data}")
+                self._fault_locked(execution, text, now, stop=-math.inf)
 
     def _fault_locked(self, execution: Execution, message: str, now: float,
                       stop: float | None = None) -> None:

@@ -33,6 +33,7 @@ from std_srvs.srv import Trigger
 
 from harness_learning.alignment.realignment import AlignmentRecord, realign_path, shift_parameters
 from harness_learning.learning.loop import TrialOutcome
+from harness_learning.learning.memory import SIMULATION_FAULT
 from harness_learning.learning.trial_log import TrialClock
 from harness_learning.msg import MoveToGoal
 from harness_learning.ros import convert
@@ -47,6 +48,9 @@ T = TypeVar("T")
 
 class NodeLostError(RuntimeError):
     """A node the cell needs is gone for good."""
+
+
+SIMULATION_FAULT_RUNS = 2  # runs of a trial whose simulation diverges: the first, one re-run
 
 
 def retry_fault(failure: str | None, retry_on: Sequence[str], attempt: int,
@@ -161,6 +165,7 @@ class RosCell(ABC):
         self._grasp = rospy.ServiceProxy(params.grasp_service, Trigger)
         self._realign = rospy.ServiceProxy(params.realign_service, Trigger)
         self.released_at: np.ndarray | None = None  # where the bundle was let go [m]
+        self.simulation_faults = 0  # runs of the current trial that the simulation ruined
 
     # --- the Cell protocol ---------------------------------------------------------------
 
@@ -254,6 +259,10 @@ class RosCell(ABC):
             if self.recorder is not None:
                 self.recorder.stop()
         times, result_extra = (None, {}) if result is None else result_extras(result, len(path))
+        if self.simulation_faults:
+            extra["simulation_faults"] = self.simulation_faults
+            if not success and result is not None and result.message.startswith(SIMULATION_FAULT):
+                extra["failure"] = SIMULATION_FAULT
         self.restore(self.released_at)
         self.released_at = None
         clock.lap("restore", own=False)
@@ -263,12 +272,23 @@ class RosCell(ABC):
                             waypoint_times=times, message=message, extra=extra | result_extra)
 
     def _execute(self, path: hl_path.Path, trial_index: int, clock: TrialClock) -> Any:
-        """ExecutePath of `path`, run again after a stream fault (retry_on)."""
+        """ExecutePath of `path`, run again after a stream fault (retry_on) and, once, after
+        a simulation fault (sim_node restored the start state; the re-run is the trial)."""
+        self.simulation_faults = 0
         for attempt in range(self.params.max_retries + 1):
             result = self.arm.execute_path(path)
             clock.lap("execute", own=False)
-            fault = retry_fault(None if result is None else result.message,
-                                self.params.retry_on, attempt, self.params.max_retries)
+            message = None if result is None else result.message
+            if message is not None and message.startswith(SIMULATION_FAULT):
+                self.simulation_faults += 1
+                if self.simulation_faults >= SIMULATION_FAULT_RUNS:
+                    return result
+                rospy.logwarn("trial %d: %s: not the path's result; restore and run it again",
+                              trial_index, message)
+                self.restore(None)
+                clock.lap("restore", own=False)
+                continue
+            fault = retry_fault(message, self.params.retry_on, attempt, self.params.max_retries)
             if fault is None:
                 return result
             rospy.logwarn("trial %d: %r, not the path's fault: restore and run it again "

@@ -58,7 +58,7 @@ import rospy
 from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import ColorRGBA
+from std_msgs.msg import ColorRGBA, String
 from std_srvs.srv import Trigger, TriggerResponse
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -69,7 +69,7 @@ from harness_learning.robot.config import load_robot_config
 from harness_learning.ros import convert
 from harness_learning.ros.batch import Batch, Rates, every
 from harness_learning.ros.path_markers import line_strip
-from harness_learning.sim import World, load_board_config
+from harness_learning.sim import SimulationFault, World, load_board_config
 from harness_learning.sim.runner import (
     PACKAGE_ROOT,
     SENSOR_PERIOD,
@@ -143,6 +143,10 @@ class SimNode:
         self.wrist_pub = pub("/wrist_camera/image_raw", Image, 1)
         self.wrist_info_pub = pub("/wrist_camera/camera_info", CameraInfo, 1)
         self.marker_pub = pub("/sim/board_markers", MarkerArray, 1)
+        # A diverged simulation (sim.fault): the learning server fails the running goal.
+        self.fault_pub = pub("~fault", String, 10)
+        self._start_state = ""  # the state the last reset restored ("": the task's start)
+        self.faults = 0
         # Reused messages: publish() serialises at once, so filling them again is safe.
         self._clock = Clock()
         self._wrench = WrenchStamped()
@@ -167,6 +171,7 @@ class SimNode:
         """Restores the named world state (or the task's start state) with the clock kept, and
         holds the world still until the next trial (see the module's doc). trial_seed: the
         next trial's noise seed (None: seed + the number of resets so far)."""
+        self._start_state = state
         if state:
             self.runner.restore(state)  # not world.restore_state: that rewinds the clock
             message = f"restored state {state!r}"
@@ -216,6 +221,9 @@ class SimNode:
         def job() -> None:
             try:
                 box.append((True, fn()))
+            except SimulationFault as fault:  # a service's steps diverged (grasp, release)
+                self.recover(fault)
+                box.append((False, str(fault)))
             except (ValueError, KeyError, RuntimeError) as error:
                 box.append((False, str(error)))
             done.set()
@@ -313,8 +321,24 @@ class SimNode:
         self._next_top = now + period
         return True
 
+    def recover(self, fault: SimulationFault) -> None:
+        """After a diverged physics step: logs it, restores the state the last reset restored
+        (the running trial's start), holds the world, and tells the learning server, which
+        fails the running goal naming the simulation (never a force limit or a success)."""
+        self.faults += 1
+        restored = self.reset_world(self._start_state, None)
+        text = f"{fault} in sim_node; {restored}"
+        rospy.logerr("%s", text)
+        self.fault_pub.publish(String(data=text))
+
     def _advance(self) -> None:
         """One step of the world; while it is held still, only its clock advances."""
+        try:
+            self._advance_world()
+        except SimulationFault as fault:
+            self.recover(fault)
+
+    def _advance_world(self) -> None:
         world = self.world
         if self._frozen and self._queued is not None:
             if self._queued[0] <= 0:
