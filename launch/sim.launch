@@ -13,12 +13,13 @@
   <arg name="max_real_time_factor" default="0.0" doc="cap of simulated s per wall s; 0 = as fast as the physics allows"/>
   <arg name="board" default="$(find harness_learning)/config/board.yaml" doc="board, cables and clips"/>
   <arg name="robot_yaml" default="$(find harness_learning)/config/robot.yaml" doc="robot, tool and server configuration"/>
+  <arg name="sim_node_type" default="sim_node" doc="the simulation node's executable (a test wraps sim_node in a fault injector)"/>
   <arg name="respawn_server" default="false" doc="restart the learning server when it dies (safe in simulation: the world is reset before the next path)"/>
 
   <param name="/use_sim_time" value="true"/>
   <param name="robot_description" command="$(find harness_learning)/nodes/robot_description"/>
 
-  <node pkg="harness_learning" type="sim_node" name="sim_node" output="screen" required="true">
+  <node pkg="harness_learning" type="$(arg sim_node_type)" name="sim_node" output="screen" required="true">
     <param name="task" value="$(arg task)"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="noise" value="$(arg noise)"/>

@@ -204,12 +204,14 @@ class TextRecorder:
 
     def __init__(self) -> None:
         self.texts: list[str] = []
+        self.stamps: list[float] = []
 
     def get_num_connections(self) -> int:
         return 1
 
     def publish(self, msg) -> None:
-        self.texts.append(msg.data)
+        self.texts.append(msg.status[0].message)
+        self.stamps.append(msg.header.stamp.to_sec())
 
 
 def test_a_diverging_step_restores_the_start_state_and_reports_the_simulation_fault(node):
@@ -232,6 +234,7 @@ def test_a_diverging_step_restores_the_start_state_and_reports_the_simulation_fa
     text = faults.texts[0]
     assert text.startswith("simulation fault: mjWARN_BADQACC") and "in sim_node" in text
     assert "restored the start state of task 'spc1'" in text
+    assert faults.stamps[0] == pytest.approx(world.time, abs=0.01)  # the clock never went back
     # The world is the start state again, held still; nothing of the blow-up is left.
     np.testing.assert_allclose(world.cable_points("spc"), start_cable, atol=1e-9)
     np.testing.assert_allclose(world.joint_positions, start_q, atol=1e-12)

@@ -30,7 +30,6 @@ each other's state again.)
 from __future__ import annotations
 
 import io
-import math
 import threading
 import time
 from collections.abc import Callable
@@ -40,9 +39,9 @@ from typing import Any
 import numpy as np
 import rospy
 import tf2_ros
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from harness_learning.common.quoting import quote
@@ -74,7 +73,9 @@ from harness_learning.ros import convert
 
 JOINT_TOPIC = "/joint_states"
 WRENCH_TOPIC = "/ft_sensor/wrench"
-SIMULATION_FAULT_TOPIC = "/sim_node/fault"  # std_msgs/String: the simulated physics diverged
+#: diagnostic_msgs/DiagnosticArray: the simulated physics diverged; stamped when the world was
+#: restored, so that the hold waits for a joint state of the restored world.
+SIMULATION_FAULT_TOPIC = "/sim_node/fault"
 # [messages] each stream's subscriber queue: rospy drops the oldest of a burst beyond it, and a
 # stall of this process (a loaded machine) delivers one; 1 s of either stream at 1 kHz.
 STREAM_QUEUE = 1000
@@ -137,7 +138,7 @@ class ArmChannel:
                          tcp_nodelay=True)
         # The simulation's divergence reports (sim_node's ~fault; none on the robot).
         rospy.Subscriber(rospy.get_param("~simulation_fault_topic", SIMULATION_FAULT_TOPIC),
-                         String, self._on_simulation_fault, queue_size=10)
+                         DiagnosticArray, self._on_simulation_fault, queue_size=10)
 
     def _new_publisher(self) -> rospy.Publisher:
         return rospy.Publisher(self.config.command_topic, JointTrajectory, queue_size=10)
@@ -194,16 +195,19 @@ class ArmChannel:
             if failure is not None:  # the stop is the instant that wrench was measured
                 self._fault_locked(execution, failure, now, stop=stamp)
 
-    def _on_simulation_fault(self, msg: String) -> None:
+    def _on_simulation_fault(self, msg: DiagnosticArray) -> None:
         """The simulation diverged and restored its start state: the running motion fails
-        with a message that names the simulation (the arm held at once)."""
+        with a message that names the simulation, the arm held where the next joint state
+        (the restored one) finds it."""
         now = rospy.get_rostime().to_sec()
+        restored = max(now, msg.header.stamp.to_sec())
+        text = "; ".join(s.message for s in msg.status) or "the simulation diverged"
+        if not text.startswith("simulation fault"):
+            text = f"simulation fault: {text}"
         with self._lock:
             execution = self._execution
             if execution is not None:
-                text = msg.data if msg.data.startswith("simulation fault") else (
-                    f"simulation fault: {msg.data}")
-                self._fault_locked(execution, text, now, stop=-math.inf)
+                self._fault_locked(execution, text, now, stop=restored)
 
     def _fault_locked(self, execution: Execution, message: str, now: float,
                       stop: float | None = None) -> None:

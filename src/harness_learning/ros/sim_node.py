@@ -55,10 +55,11 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 import rospy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import ColorRGBA, String
+from std_msgs.msg import ColorRGBA
 from std_srvs.srv import Trigger, TriggerResponse
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -144,7 +145,7 @@ class SimNode:
         self.wrist_info_pub = pub("/wrist_camera/camera_info", CameraInfo, 1)
         self.marker_pub = pub("/sim/board_markers", MarkerArray, 1)
         # A diverged simulation (sim.fault): the learning server fails the running goal.
-        self.fault_pub = pub("~fault", String, 10)
+        self.fault_pub = pub("~fault", DiagnosticArray, 10)
         self._start_state = ""  # the state the last reset restored ("": the task's start)
         self.faults = 0
         # Reused messages: publish() serialises at once, so filling them again is safe.
@@ -323,13 +324,21 @@ class SimNode:
 
     def recover(self, fault: SimulationFault) -> None:
         """After a diverged physics step: logs it, restores the state the last reset restored
-        (the running trial's start), holds the world, and tells the learning server, which
-        fails the running goal naming the simulation (never a force limit or a success)."""
+        (the running trial's start), holds the world, and tells the learning server on ~fault
+        (a DiagnosticArray stamped at the restore: every joint state from then on is of the
+        restored world), which fails the running goal naming the simulation."""
         self.faults += 1
+        # MuJoCo's own reset set the clock to 0: the simulated time goes on from the fault's
+        # step (the clock never goes back), then the start state is restored at that time.
+        self.world.data.time = fault.time + self.world.dt
         restored = self.reset_world(self._start_state, None)
         text = f"{fault} in sim_node; {restored}"
         rospy.logerr("%s", text)
-        self.fault_pub.publish(String(data=text))
+        report = DiagnosticArray()
+        report.header.stamp = rospy.Time.from_sec(self.world.time)
+        report.status = [DiagnosticStatus(level=DiagnosticStatus.ERROR, name="sim_node: physics",
+                                          message=text, hardware_id="mujoco")]
+        self.fault_pub.publish(report)
 
     def _advance(self) -> None:
         """One step of the world; while it is held still, only its clock advances."""
