@@ -26,7 +26,7 @@ cables:
     bend_stiffness: 3.0e-4    # [N·m²] EI, bending stiffness of the bundle
     twist_stiffness: 2.0e-4   # [N·m²] GJ, torsional stiffness
     damping: 2.0e-4           # [N·m·s/rad] joint damping between neighbouring segments
-    armature: 2.0e-6          # [kg·m²] added joint inertia; keeps the stiff short segments stable
+    armature: 4.0e-5          # [kg·m²] added joint inertia: stable under 40 N pulls (docs/sim_parameters.md)
     segments: 12              # rigid capsules the bundle is split into (speed vs. shape, docs)
     rgb: [0.75, 0.10, 0.10]   # colour [0..1]
     connector_position: [0.465, 0.240]   # [m] where the bundle leaves its block
@@ -40,7 +40,7 @@ cables:
     bend_stiffness: 4.0e-4
     twist_stiffness: 2.5e-4
     damping: 2.0e-4
-    armature: 2.0e-6
+    armature: 4.0e-5
     segments: 12
     rgb: [0.10, 0.25, 0.80]
     connector_position: [0.535, 0.240]
@@ -54,7 +54,7 @@ cables:
     bend_stiffness: 5.0e-4
     twist_stiffness: 3.0e-4
     damping: 2.0e-4
-    armature: 2.0e-6
+    armature: 4.0e-5
     segments: 12
     rgb: [0.95, 0.95, 0.95]
     connector_position: [0.430, 0.250]
@@ -125,6 +125,7 @@ fingers:                      # thesis ch. 2.4: an elastic part on the cables, r
   striker_friction: 0.3       # [1] striker–bundle sliding friction (rigid printed part)
   striker_solref: [0.0025, 1.0]  # [s, 1] striker–bundle contact: stiffer than the pads
   striker_width: 0.006        # [m] strikers along the bundle: short, so that it may tilt in them
+  upper_striker_thickness: 0.008  # [m] thicker than a bundle's travel in one step under a 40 N pull
 
 sensor:                       # the wrist F/T sensor (Nordbo-like)
   force_noise: 0.05           # [N] std of white noise on each force component

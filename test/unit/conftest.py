@@ -19,6 +19,7 @@ COST = {
     "test_offline_harness.py": 130.0,
     "test_readme.py": 110.0,
     "test_sim_tasks.py": 100.0,
+    "test_sim_perturbed.py": 95.0,
     "test_sim_runner.py": 75.0,
     "test_executables.py": 60.0,
     "test_offline.py": 55.0,
@@ -26,6 +27,7 @@ COST = {
     "test_offline_ray.py": 42.0,
     "test_learners_bo.py": 38.0,
     "test_sim_world.py": 30.0,
+    "test_sim_grasp.py": 30.0,
     "test_harness.py": 21.0,
 }
 

@@ -32,13 +32,13 @@ def bookkeeping_references(text: str) -> list[str]:
 def test_no_file_names_an_issue_or_a_round_of_work() -> None:
     found = []
     for path in tracked_text_files():
+        if path.name == Path(__file__).name:  # its examples of what it refuses
+            continue
         try:
             text = path.read_text(encoding="utf-8")
         except UnicodeDecodeError:
             continue
         for number, line in enumerate(text.splitlines(), 1):
-            if path.name == Path(__file__).name and "BOOKKEEPING" in line:
-                continue
             found += [f"{path.relative_to(ROOT)}:{number}: {ref}"
                       for ref in bookkeeping_references(line)]
     assert found == []

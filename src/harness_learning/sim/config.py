@@ -79,6 +79,7 @@ class FingersConfig:
     striker_friction: float     # [1] sliding friction striker–bundle
     striker_solref: tuple[float, float]  # [s, 1] striker–bundle contact (rigid part: stiff)
     striker_width: float        # [m] strikers' extent along the bundle (short: it may tilt)
+    upper_striker_thickness: float  # [m] upper striker (thick: a bundle cannot pass through it)
 
 
 @dataclass(frozen=True)
@@ -173,6 +174,7 @@ def _fingers(f: dict, contact: ContactConfig, board: Board) -> FingersConfig:
         striker_friction=_pos(f, "striker_friction", w),
         striker_solref=_vec(f, "striker_solref", w, 2),  # type: ignore[arg-type]
         striker_width=_pos(f, "striker_width", w),
+        upper_striker_thickness=_pos(f, "upper_striker_thickness", w),
     )
     if min(fingers.pad_size) <= 0:
         raise BoardConfigError(f"fingers.pad_size = {list(fingers.pad_size)}: must be > 0")

@@ -151,7 +151,7 @@ def _pads_xml(board: BoardConfig, ct: ContactConfig, d_sc: float) -> str:
     f = board.fingers
     length, t, height = f.pad_size
     reach = largest_radius(board) + f.striker_clearance
-    lip = 0.0015  # [m] striker thickness
+    lip = 0.0015  # [m] thickness of the lower strikers (the lips on the pads)
     ref = pad_spring_ref(board, largest_radius(board))
     pad_contact = (f'priority="1" condim="3" friction="{_f(f.pad_friction, 0.005, 1e-4)}" '
                    f'solref="{_f(*f.pad_solref)}" solimp="{_f(*ct.solimp)}" '
@@ -159,8 +159,9 @@ def _pads_xml(board: BoardConfig, ct: ContactConfig, d_sc: float) -> str:
     striker_contact = (f'priority="1" condim="3" friction="{_f(f.striker_friction, 0.005, 1e-4)}" '
                        f'solref="{_f(*f.striker_solref)}" solimp="{_f(*ct.solimp)}" '
                        f'margin="{ct.margin:.6g}" contype="0" conaffinity="0"')
-    parts = [f'<geom name="striker_top" type="box" pos="{_f(0, 0, d_sc - reach - lip / 2)}" '
-             f'size="{_f(f.striker_width / 2, f.gap / 2, lip / 2)}" rgba="0.15 0.15 0.15 1" '
+    top = f.upper_striker_thickness  # grows away from the bundle, towards the sensor
+    parts = [f'<geom name="striker_top" type="box" pos="{_f(0, 0, d_sc - reach - top / 2)}" '
+             f'size="{_f(f.striker_width / 2, f.gap / 2, top / 2)}" rgba="0.15 0.15 0.15 1" '
              f'{striker_contact}/>']
     for side, sign in PAD_SIDES:
         parts.append(f"""

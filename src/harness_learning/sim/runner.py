@@ -18,6 +18,9 @@ grasped. That path is the task's initial path, or the one given for it in ``done
 harness learning offline gives the earlier sub-paths' *learned* paths: each sub-path then starts
 where the learned paths before it leave the world, as in harness.launch).
 Frames: positions in ``panda_link0``; quaternions (x, y, z, w). Units: m, rad, s, N.
+
+Over 400 lines: a trial (plan, tare, follow, record) and the chain of named states trials start
+from share the world's state and its saved names; apart, each would reach into the other.
 """
 
 from __future__ import annotations
