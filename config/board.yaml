@@ -1,6 +1,8 @@
 # The simulated harness board (thesis ch. 3, fig. 6.1): chequered board, marker, three
-# connector blocks with their cable bundles, two clips, the fingers, the F/T sensor, cameras.
-# Loaded and validated by harness_learning.sim.load_board_config.
+# connector blocks with their cable bundles, two clips, the cables' routes through them, the
+# fingers, the F/T sensor, cameras. Loaded and validated by harness_learning.board.load_board
+# (board, cables, clips, routing) and harness_learning.sim.load_board_config (all of it); the
+# harness and its tasks are generated from it by `rosrun harness_learning plan_board`.
 # Frames: the board frame equals panda_link0 at the configured board pose; z = 0 is the table top.
 # Units: metres [m], radians [rad], kilograms [kg], newtons [N], seconds [s].
 # How to fit these numbers to a real bundle: docs/sim_parameters.md.
@@ -32,6 +34,7 @@ cables:
     connector_position: [0.465, 0.240]   # [m] where the bundle leaves its block
     connector_yaw: -1.5708    # [rad] direction it leaves in; the bundle lies straight along it
     connector_size: [0.030, 0.030, 0.020]  # [m] block extent along, across the bundle, height
+    route: [clip1, clip2]     # the clips it goes through, from its connector on (one or more)
   tpc:                        # ten-pole connector bundle
     poles: 10
     length: 0.55
@@ -46,6 +49,7 @@ cables:
     connector_position: [0.535, 0.240]
     connector_yaw: -1.5708
     connector_size: [0.030, 0.034, 0.022]
+    route: [clip1, clip2]
   epc:                        # eleven-pole connector bundle
     poles: 11
     length: 0.55
@@ -60,6 +64,7 @@ cables:
     connector_position: [0.430, 0.250]
     connector_yaw: -1.5708
     connector_size: [0.030, 0.034, 0.025]
+    route: [clip1, clip2]
 
 clips:
   clip1:
@@ -77,7 +82,6 @@ clips:
     lip_damping: 1.0e-4       # [N·m·s/rad] hinge damping of each lip (slow snap: no 1 mm bites)
     lip_preload: 0.20         # [rad] spring pre-load holding a closed lip on its stop
     lip_max_angle: 1.55       # [rad] largest opening (downwards into the channel, ~against the wall)
-    routing: [spc, tpc, epc]  # bundles routed through the clip, in this order
   clip2:
     position: [0.500, -0.180]
     yaw: 1.5708
@@ -92,7 +96,14 @@ clips:
     lip_damping: 1.0e-4
     lip_preload: 0.20
     lip_max_angle: 1.55
-    routing: [spc, tpc, epc]
+
+routing:                      # how the cables are laid through the clips (checked at load)
+  order: [spc, tpc, epc]      # laid first to last; a shared clip stacks them so (the first lowest)
+  clearance: 0.010            # [m] least gap between a clip and another clip or a connector block
+  max_turn: 0.7854            # [rad] (45°) largest turn of a leg where it leaves its connector
+                              # (against connector_yaw) or a clip (against the channel it ran
+                              # through), and where it enters its clip (against the channel axis)
+  tail: 0.030                 # [m] bundle needed beyond the last clip's far end (the fingers hold it)
 
 contact:
   timestep: 0.001             # [s] physics step

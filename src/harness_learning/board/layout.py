@@ -1,9 +1,23 @@
-"""The harness board: its area, connector blocks, clips and cable bundles (config/board.yaml).
+"""The harness board: its area, connector blocks, clips, cable bundles and their routes
+(config/board.yaml).
 
 The one home of the board's types and loader: the transit planner (scene.py), the camera's clip
-regions and the simulation (harness_learning.sim) all read the board from here. Pure Python: no
-ROS, no simulator. The physics sections of board.yaml (contact, fingers, sensor, cameras) are
-read by harness_learning.sim.config, which builds on these types.
+regions, the task generation (routing.py, harness_learning.harness.generation) and the
+simulation (harness_learning.sim) all read the board from here. Pure Python: no ROS, no
+simulator. The physics sections of board.yaml (contact, fingers, sensor, cameras) are read by
+harness_learning.sim.config, which builds on these types.
+
+Routes: each cable names the clips it goes through (``cables.<c>.route``, from its connector
+on, one or more), and ``routing.order`` the order the cables are laid in; the cables through a
+shared clip stack in that order, the first laid lowest (``ClipConfig.routing`` follows from
+it). ``Board.cables`` is in laying order. Checked once at load, each refusal naming the field
+and the value: an unknown cable or clip in a route; a clip off the plate, or nearer than
+``routing.clearance`` [m] to another clip or a connector block, or on a bundle where it lies; a
+clip too low for the bundles stacked in it; a cable too short for its route (the straight legs
+connector → clip → … → the last clip's far end, plus ``routing.tail`` [m]); a leg turning more
+than ``routing.max_turn`` [rad] where it leaves its connector or a clip, or where it enters
+its clip's channel (see :func:`leg_turns`). The checks that need the robot or the top camera
+are harness_learning.board.routing.check_reach_and_view.
 
 Frames: every position is in the board frame, which coincides with panda_link0 while the board
 is at its configured pose (z = 0 is the table surface). Units: metres [m], radians [rad],
@@ -12,64 +26,19 @@ kilograms [kg], newtons [N], seconds [s].
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from harness_learning.board.fields import BoardConfigError, number, positive, require, vector
+from harness_learning.board.routes import check_routes, clip_footprint
 from harness_learning.common.quoting import quote_repr
 
-
-class BoardConfigError(ValueError):
-    """A board.yaml entry is missing or out of range; the message names key and value."""
-
-
-def require(d: dict, key: str, where: str) -> Any:
-    """d[key]; `where` is the dotted YAML path of d, used in the error."""
-    if not isinstance(d, dict):
-        raise BoardConfigError(f"{where}: expected a mapping, got {quote_repr(d)}")
-    if key not in d:
-        raise BoardConfigError(f"{where}.{key}: missing")
-    return d[key]
-
-
-def number(d: dict, key: str, where: str, lo: float | None = None, hi: float | None = None,
-         strict_lo: bool = False) -> float:
-    """d[key] as a finite float within [lo, hi] (lo excluded when strict_lo)."""
-    v = require(d, key, where)
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        raise BoardConfigError(f"{where}.{key} = {quote_repr(v)}: not a number") from None
-    if not math.isfinite(x):
-        raise BoardConfigError(f"{where}.{key} = {quote_repr(v)}: not finite")
-    if lo is not None and (x <= lo if strict_lo else x < lo):
-        rel = ">" if strict_lo else ">="
-        raise BoardConfigError(f"{where}.{key} = {quote_repr(v)}: must be {rel} {lo}")
-    if hi is not None and x > hi:
-        raise BoardConfigError(f"{where}.{key} = {quote_repr(v)}: must be <= {hi}")
-    return x
-
-
-def positive(d: dict, key: str, where: str) -> float:
-    """d[key] as a finite float > 0."""
-    return number(d, key, where, lo=0.0, strict_lo=True)
-
-
-def vector(d: dict, key: str, where: str, n: int) -> tuple[float, ...]:
-    """d[key] as a tuple of n finite floats."""
-    v = require(d, key, where)
-    if not isinstance(v, list | tuple) or len(v) != n:
-        raise BoardConfigError(f"{where}.{key} = {quote_repr(v)}: expected a list of {n} numbers")
-    try:
-        out = tuple(float(x) for x in v)
-    except (TypeError, ValueError):
-        raise BoardConfigError(f"{where}.{key} = {quote_repr(v)}: expected numbers") from None
-    if not all(math.isfinite(x) for x in out):
-        raise BoardConfigError(f"{where}.{key} = {quote_repr(v)}: not finite")
-    return out
+__all__ = ["BoardConfigError", "number", "positive", "require", "vector"]  # re-exported
 
 
 @dataclass(frozen=True)
@@ -110,6 +79,34 @@ class CableConfig:
     connector_position: tuple[float, float]  # [m] where the bundle leaves its block
     connector_yaw: float        # [rad] direction the bundle leaves the block in
     connector_size: tuple[float, float, float]  # [m] block extent along, across, height
+    route: tuple[str, ...] = ()  # clips the bundle goes through, from its connector on
+
+    @property
+    def exit_direction(self) -> tuple[float, float]:
+        """(2,) unit vector along which the bundle leaves its connector block."""
+        return (math.cos(self.connector_yaw), math.sin(self.connector_yaw))
+
+
+@dataclass(frozen=True)
+class RoutingRules:
+    """``routing:`` — how the cables are laid, and the limits their routes are checked against.
+
+    order: the cables in the order they are laid (a shared clip stacks them so, first lowest).
+    clearance [m]: least gap between a clip's footprint and another clip's or a connector
+    block's. max_turn [rad]: largest turn of a leg (:func:`leg_turns`). tail [m]: bundle
+    needed beyond the last clip of a route (held by the fingers while it is pressed in).
+    """
+
+    order: tuple[str, ...]
+    clearance: float
+    max_turn: float
+    tail: float
+
+
+#: The rules of a board.yaml without a ``routing:`` section's optional keys.
+DEFAULT_CLEARANCE = 0.010  # [m]
+DEFAULT_MAX_TURN = math.radians(45.0)  # [rad]
+DEFAULT_TAIL = 0.030  # [m]
 
 
 @dataclass(frozen=True)
@@ -130,7 +127,17 @@ class ClipConfig:
     lip_damping: float          # [N·m·s/rad]
     lip_preload: float          # [rad] spring pre-load pressing the closed lip on its stop
     lip_max_angle: float        # [rad] largest opening of a lip
-    routing: tuple[str, ...]    # cables routed through this clip, in order
+    routing: tuple[str, ...]    # cables routed through this clip, in stacking order (lowest first)
+
+    @property
+    def half_across(self) -> float:
+        """[m] half the clip's footprint across its channel: channel, wall and 45° guide."""
+        return 0.5 * self.channel_width + self.wall + self.chamfer
+
+    @property
+    def axis(self) -> tuple[float, float]:
+        """(2,) unit vector along the channel (yaw); a bundle runs through it either way."""
+        return (math.cos(self.yaw), math.sin(self.yaw))
 
 
 def _area(d: dict) -> BoardArea:
@@ -179,16 +186,64 @@ def _cable(name: str, d: dict, area: BoardArea) -> CableConfig:
     return c
 
 
-def _clip(name: str, d: dict, area: BoardArea, cables: dict[str, CableConfig]) -> ClipConfig:
+def _route(name: str, d: dict, clip_names: list[str]) -> tuple[str, ...]:
+    """cables.<name>.route: one or more known clips, none twice."""
+    w = f"cables.{name}.route"
+    route = require(d, "route", f"cables.{name}")
+    if not isinstance(route, list) or not route:
+        raise BoardConfigError(f"{w} = {quote_repr(route)}: expected a list of one or more "
+                               "clip names")
+    for k, clip in enumerate(route):
+        if clip not in clip_names:
+            raise BoardConfigError(f"{w}[{k}] = {quote_repr(clip)}: unknown clip "
+                                   f"(known: {sorted(clip_names)})")
+        if clip in route[:k]:
+            raise BoardConfigError(f"{w}[{k}] = {clip!r}: the route goes through it twice "
+                                   f"(also {w}[{route.index(clip)}])")
+    return tuple(route)
+
+
+def _rules(raw: dict, cables: dict[str, Any]) -> RoutingRules:
+    """routing: the laying order (every cable once) and the limits (defaults above)."""
+    d = require(raw, "routing", "board.yaml")
+    w = "routing"
+    order = require(d, "order", w)
+    if not isinstance(order, list) or not order:
+        raise BoardConfigError(f"{w}.order = {quote_repr(order)}: expected a list of cable names")
+    for k, cable in enumerate(order):
+        if cable not in cables:
+            raise BoardConfigError(f"{w}.order[{k}] = {quote_repr(cable)}: unknown cable "
+                                   f"(known: {sorted(cables)})")
+        if cable in order[:k]:
+            raise BoardConfigError(f"{w}.order[{k}] = {cable!r}: laid twice "
+                                   f"(also {w}.order[{order.index(cable)}])")
+    missing = [c for c in cables if c not in order]
+    if missing:
+        raise BoardConfigError(f"{w}.order = {quote_repr(order)}: cable {missing[0]!r} is "
+                               "never laid (every cable once)")
+    opt = {"clearance": DEFAULT_CLEARANCE, "max_turn": DEFAULT_MAX_TURN, "tail": DEFAULT_TAIL,
+           **d}
+    return RoutingRules(order=tuple(order), clearance=number(opt, "clearance", w, lo=0.0),
+                        max_turn=number(opt, "max_turn", w, lo=0.0, hi=math.pi / 2,
+                                        strict_lo=True),
+                        tail=number(opt, "tail", w, lo=0.0))
+
+
+def _clip(name: str, d: dict, area: BoardArea, cables: dict[str, CableConfig],
+          stacking: tuple[str, ...]) -> ClipConfig:
     w = f"clips.{name}"
-    routing = require(d, "routing", w)
-    if not isinstance(routing, list) or not routing:
+    routing = d.get("routing", list(stacking)) if isinstance(d, dict) else None
+    if not isinstance(routing, list):
         raise BoardConfigError(f"{w}.routing = {quote_repr(routing)}: expected a list of "
                                "cable names")
     for r in routing:
         if r not in cables:
             raise BoardConfigError(f"{w}.routing: unknown cable name {quote_repr(r)} "
                                    f"(known: {sorted(cables)})")
+    if tuple(routing) != stacking:
+        raise BoardConfigError(f"{w}.routing = {quote_repr(routing)}: the routes and "
+                               f"routing.order stack {list(stacking)} in it (give the routes "
+                               "in cables.<name>.route; this key may be left out)")
     c = ClipConfig(
         name=name, position=vector(d, "position", w, 2), yaw=number(d, "yaw", w),  # type: ignore
         length=positive(d, "length", w), channel_width=positive(d, "channel_width", w),
@@ -201,23 +256,36 @@ def _clip(name: str, d: dict, area: BoardArea, cables: dict[str, CableConfig]) -
         lip_max_angle=number(d, "lip_max_angle", w, lo=0.0, hi=math.pi / 2, strict_lo=True),
         routing=tuple(routing),
     )
-    half = 0.5 * c.channel_width + c.wall + c.chamfer
-    if not area.contains(*c.position, margin=half):
-        raise BoardConfigError(f"{w}.position = {list(c.position)}: clip off the board")
+    for corner in clip_footprint(c):
+        if not area.contains(*corner):
+            raise BoardConfigError(f"{w}.position = {list(c.position)}: clip off the board "
+                                   f"(its corner ({corner[0]:.3f}, {corner[1]:.3f}) m)")
     for r in routing:
         if cables[r].diameter >= c.channel_width:
             raise BoardConfigError(f"{w}.channel_width = {c.channel_width}: cable {r!r} of "
                                    f"diameter {cables[r].diameter} m does not fit")
+    stacked = sum(cables[r].diameter for r in routing)
+    if stacked > c.channel_height:
+        raise BoardConfigError(f"{w}.channel_height = {c.channel_height}: the bundles routed "
+                               f"through it ({list(routing)}) stack {stacked:.4g} m high")
     return c
 
 
 @dataclass(frozen=True)
 class Board:
-    """The board's objects: its area, the cable bundles (by name) and the clips (by name)."""
+    """The board's objects: its area, the cable bundles (by name, in laying order) and the
+    clips (by name); `rules` the routing section (None only where a board was built without
+    it, e.g. by a subclass that drops it: the routes were checked when it was read)."""
 
     area: BoardArea
     cables: dict[str, CableConfig]
     clips: dict[str, ClipConfig]
+    rules: RoutingRules | None = field(default=None, kw_only=True)
+
+    @property
+    def order(self) -> tuple[str, ...]:
+        """The cables in the order they are laid."""
+        return tuple(self.cables)
 
 
 def board_from_dict(raw: dict) -> Board:
@@ -228,12 +296,19 @@ def board_from_dict(raw: dict) -> Board:
     cables_raw = require(raw, "cables", "board.yaml")
     if not isinstance(cables_raw, dict) or not cables_raw:
         raise BoardConfigError(f"cables = {quote_repr(cables_raw)}: expected a mapping of cables")
-    cables = {n: _cable(n, d, area) for n, d in cables_raw.items()}
     clips_raw = require(raw, "clips", "board.yaml")
     if not isinstance(clips_raw, dict) or not clips_raw:
         raise BoardConfigError(f"clips = {quote_repr(clips_raw)}: expected a mapping of clips")
-    clips = {n: _clip(n, d, area, cables) for n, d in clips_raw.items()}
-    return Board(area=area, cables=cables, clips=clips)
+    cables = {n: _cable(n, d, area) for n, d in cables_raw.items()}
+    rules = _rules(raw, cables)
+    cables = {n: dataclasses.replace(cables[n], route=_route(n, cables_raw[n], list(clips_raw)))
+              for n in rules.order}
+    clips = {n: _clip(n, d, area, cables,
+                      tuple(c for c in cables if n in cables[c].route))
+             for n, d in clips_raw.items()}
+    board = Board(area=area, cables=cables, clips=clips, rules=rules)
+    check_routes(board)
+    return board
 
 
 def default_board_yaml() -> Path:
