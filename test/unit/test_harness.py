@@ -89,7 +89,7 @@ def test_a_task_of_another_cable_is_refused(tmp_path):
 
 @pytest.mark.parametrize("text, match", [
     ("cables: []", "cables must be a non-empty list"),
-    ("cables: [{cable: spc, sub_paths: [spc1]}]", r"sub_paths must be two task names"),
+    ("cables: [{cable: spc, sub_paths: []}]", r"sub_paths must be one or more task names"),
     ("cable: []", "unknown key 'cable'"),
     ("[", "not YAML"),
 ])

@@ -196,7 +196,9 @@ class HarnessDir:
         return hl_path.load_task(best).initial_path
 
     def cable_path(self, cable: CablePlan) -> hl_path.Path:
-        """The cable's two learned sub-paths joined (path.concatenate): one ExecutePath goal."""
+        """The cable's learned sub-paths joined (path.concatenate): one ExecutePath goal; a
+        ValueError naming the sub-path when their orientations differ (see plan.join_sub_paths
+        for such a cable)."""
         return hl_path.concatenate([self.learned_path(s.name) for s in cable.sub_paths],
                                    name=cable.cable)
 

@@ -22,7 +22,7 @@ Positions [m] in the tasks' frame.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from harness_learning.harness.plan import HarnessPlan, SubPath
@@ -72,6 +72,17 @@ def final_start_moves(plan: HarnessPlan, cable_index: int, world: str | None) ->
     return StartMoves(confirm=True)
 
 
+def _clips(subs: Sequence[SubPath]) -> str:
+    """"clip1", "clip1 and clip2", "clip1, clip2 and clip3"."""
+    clips = [s.task.clip for s in subs]
+    return clips[0] if len(clips) == 1 else f"{', '.join(clips[:-1])} and {clips[-1]}"
+
+
+def _names(subs: Sequence[SubPath]) -> str:
+    names = [s.name for s in subs]
+    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} and {names[-1]}"
+
+
 def _at(sub: SubPath) -> str:
     x, y, z = (float(v) for v in sub.task.start)
     return f"({x:.3f}, {y:.3f}, {z:.3f}) m in {sub.task.frame}"
@@ -90,18 +101,20 @@ def describe_learning_start(plan: HarnessPlan, name: str,
 
     lines = []
     for cable in plan.cables:
-        one, two = cable.sub_paths
-        if cable.cable != sub.task.cable and two in earlier:
-            lines.append(f"cable {cable.cable}: routed through {one.task.clip} and "
-                         f"{two.task.clip} as its learned paths leave it "
-                         f"({learned(one)}, {learned(two)})")
+        done = [s for s in cable.sub_paths if s in earlier]
+        if cable.cable != sub.task.cable and done == list(cable.sub_paths):
+            lines.append(f"cable {cable.cable}: routed through {_clips(done)} as its learned "
+                         f"paths leave it ({', '.join(learned(s) for s in done)})")
         elif cable.cable == sub.task.cable and sub.first:
             lines.append(f"cable {cable.cable}: not routed; the fingers closed on it at "
                          f"{sub.name}'s start {_at(sub)}")
         elif cable.cable == sub.task.cable:
-            lines.append(f"cable {cable.cable}: in {one.task.clip} as {one.name}'s learned path "
-                         f"leaves it ({learned(one)}), the fingers still closed on it at its "
-                         f"end = {sub.name}'s start {_at(sub)}")
+            last = done[-1]
+            paths = ("'s learned path leaves it" if len(done) == 1
+                     else "' learned paths leave it")
+            lines.append(f"cable {cable.cable}: in {_clips(done)} as {_names(done)}{paths} "
+                         f"({', '.join(learned(s) for s in done)}), the fingers still closed "
+                         f"on it at {last.name}'s end = {sub.name}'s start {_at(sub)}")
         else:
             lines.append(f"cable {cable.cable}: not routed, where it lies at the harness start")
     return lines
@@ -111,10 +124,10 @@ def describe_final_start(plan: HarnessPlan, cable_index: int) -> list[str]:
     """What the board must look like for the final run's cable `cable_index` to start."""
     lines = []
     for k, cable in enumerate(plan.cables):
-        one, two = cable.sub_paths
+        one = cable.sub_paths[0]
         if k < cable_index:
-            lines.append(f"cable {cable.cable}: routed through {one.task.clip} and "
-                         f"{two.task.clip} by the final run")
+            lines.append(f"cable {cable.cable}: routed through {_clips(cable.sub_paths)} by "
+                         "the final run")
         elif k == cable_index:
             lines.append(f"cable {cable.cable}: not routed; the fingers closed on it at "
                          f"{one.name}'s start {_at(one)}")
