@@ -84,6 +84,7 @@ set(PYTHON_NODES
   nodes/gripper_adapter
   nodes/alignment_node
   nodes/board_markers
+  nodes/plan_board
 )
 if(PYTHON_NODES)
   catkin_install_python(PROGRAMS ${PYTHON_NODES} DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
