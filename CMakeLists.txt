@@ -85,6 +85,7 @@ set(PYTHON_NODES
   nodes/alignment_node
   nodes/board_markers
   nodes/plan_board
+  nodes/board_check
 )
 if(PYTHON_NODES)
   catkin_install_python(PROGRAMS ${PYTHON_NODES} DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

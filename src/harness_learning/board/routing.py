@@ -61,8 +61,13 @@ class PathShape:
     lift_along, lift_height: sub-path 1's lift-off point, along the leg and above the grasp.
     exit_run, exit_rise: a later sub-path's first point, beyond the previous clip's centre along
       its channel and above its end (low: the clip it leaves keeps holding the bundle).
-    transport_before: the transport point lies this far before the clip on its channel axis
-      (at most `transport_fraction` of the leg), at the approach height.
+    transport_before, transport_before_later: the transport point lies this far before the
+      clip (at most `transport_fraction` of the leg), at the approach height, in sub-path 1
+      and in the later ones: on the channel axis for a
+      later sub-path; for sub-path 1 beside it, on the side where the bundle lies, its held
+      axis `transport_side` beyond the clip's footprint (or on the lying bundle's line when
+      that is nearer the axis), so that the stretch ahead of the fingers, still lying on the
+      board, is not dragged into the clip's mouth before the fingers are over it.
     press_clearance: the end, the bundle's axis above where it rests on the bundles below.
     entry_rise: the entry point (into the chamfer) above the end.
     approach_rise, approach_rise_later: the approach point above the entry, for sub-path 1 and
@@ -74,13 +79,15 @@ class PathShape:
     lift_along: float = 0.02
     lift_height: float = 0.025
     exit_run: float = 0.055
-    exit_rise: float = 0.012
+    exit_rise: float = 0.008
     transport_before: float = 0.06
+    transport_before_later: float = 0.08
     transport_fraction: float = 0.4
-    press_clearance: float = 0.0015
+    transport_side: float = 0.004
+    press_clearance: float = 0.0
     entry_rise: float = 0.02
     approach_rise: float = 0.015
-    approach_rise_later: float = 0.035
+    approach_rise_later: float = 0.04
 
 
 DEFAULT_SHAPE = PathShape()
@@ -164,6 +171,20 @@ def _plane(p: Sequence[float]) -> np.ndarray:
     return np.array([float(p[0]), float(p[1])])
 
 
+def _beside(board: Board, cable: str, clip: ClipConfig, through: np.ndarray,
+            shape: PathShape) -> float:
+    """[m] signed offset across the channel (along its left normal) of sub-path 1's transport
+    point: towards the line the bundle lies on, at most to the clip's side plus the bundle's
+    radius and shape.transport_side."""
+    c = board.cables[cable]
+    a, d = np.asarray(c.connector_position), np.asarray(c.exit_direction)
+    centre = _plane(clip.position)
+    on_line = a + max(0.0, float(np.dot(centre - a, d))) * d
+    across = float(np.dot(on_line - centre, np.array([-through[1], through[0]])))
+    reach = clip.half_across + 0.5 * c.diameter + shape.transport_side
+    return math.copysign(min(abs(across), reach), across)
+
+
 def sub_path_points(board: Board, shape: PathShape = DEFAULT_SHAPE) -> list[SubPathPoints]:
     """Every sub-path of the board in harness order (cables as laid, each along its route);
     see the module docstring. Deterministic: plain arithmetic on the board's numbers."""
@@ -189,8 +210,13 @@ def sub_path_points(board: Board, shape: PathShape = DEFAULT_SHAPE) -> list[SubP
             else:
                 out_of = _plane(start) + shape.exit_run * np.asarray(before)
                 first = (float(out_of[0]), float(out_of[1]), start[2] + shape.exit_rise)
-            ahead = min(shape.transport_before, shape.transport_fraction * leg.length)
+            before_clip = shape.transport_before if before is None else \
+                shape.transport_before_later
+            ahead = min(before_clip, shape.transport_fraction * leg.length)
             t = centre - ahead * through
+            if before is None:
+                t = t + _beside(board, cable.name, clip, through, shape) * np.array(
+                    [-through[1], through[0]])
             transport: Vec3 = (float(t[0]), float(t[1]), approach[2])
             out.append(SubPathPoints(
                 cable=cable.name, clip=clip.name, index=leg.index, start=start,

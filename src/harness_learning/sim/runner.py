@@ -11,8 +11,10 @@ noise seed. The follower runs on the trial's own clock (0 at its start, k·dt af
 so the world clock's reading never enters the arithmetic; a restored state holds everything
 that moves (harness_learning.sim.state); `noise_seed` restarts the sensor noise stream.
 
-`Runner` also prepares the named world states the sub-paths start from: the six tasks form a
-chain (spc1, spc2, tpc1, tpc2, epc1, epc2) in which each task's ``initial_state`` is the
+`Runner` also prepares the named world states the sub-paths start from: the tasks form a
+chain (``task_order``; the thesis' six by default: spc1, spc2, tpc1, tpc2, epc1, epc2, and a
+generated harness's own, harness_learning.harness.generation) in which each task's
+``initial_state`` is the
 ``<previous>_done`` state saved right after the previous task's path, with the bundle still
 grasped. That path is the task's initial path, or the one given for it in ``done_paths`` (a
 harness learning offline gives the earlier sub-paths' *learned* paths: each sub-path then starts
@@ -131,12 +133,16 @@ class Runner:
 
     def __init__(self, world: Any, robot: RobotConfig | None = None,
                  tasks_dir: str | Path | None = None,
-                 done_paths: Mapping[str, np.ndarray] | None = None) -> None:
+                 done_paths: Mapping[str, np.ndarray] | None = None,
+                 task_order: Sequence[str] = TASK_ORDER) -> None:
         """robot: the robot config (default: the world's, read once with it). done_paths:
         {task: positions (M, 3) [m] in panda_link0, the first the task's start}, the path
         whose execution from the task's start state is its ``<task>_done`` state (default, and
-        for every task not named: the task's initial path); see :meth:`set_done_paths`."""
+        for every task not named: the task's initial path); see :meth:`set_done_paths`.
+        task_order: the tasks of tasks_dir in harness order (the chain of their
+        initial_state)."""
         self.world = world
+        self.task_order = tuple(task_order)
         robot = robot or world.robot
         self.config = robot.server
         self.kinematics = panda_kinematics(robot)
@@ -262,11 +268,10 @@ class Runner:
             self._tasks[name] = task
         return self._tasks[name]
 
-    def cable_path(self, first: str, second: str) -> Any:
+    def cable_path(self, *names: str) -> Any:
         """The cable's whole path: `path.concatenate` of the initial paths of its sub-path
-        tasks `first` and `second` (executed as one goal from `first`'s start)."""
-        return hl_path.concatenate([self.task(first).initial_path,
-                                    self.task(second).initial_path])
+        tasks `names` in route order (executed as one goal from the first one's start)."""
+        return hl_path.concatenate([self.task(name).initial_path for name in names])
 
     def prepare(self, name: str) -> None:
         """Puts the world into task `name`'s start state: its initial_state (the earlier
@@ -348,14 +353,15 @@ class Runner:
     def set_done_paths(self, done_paths: Mapping[str, np.ndarray]) -> None:
         """Replace the done paths (see ``__init__``; tasks not named: initial paths). The
         named states that may depend on a changed one are dropped and built again when
-        needed: only the states of the tasks before the first changed one in TASK_ORDER and
+        needed: only the states of the tasks before the first changed one in the task order and
         that task's ``_start`` stay (a task prepared by its file's path is dropped too).
         ValueError naming the task for an unknown task or positions not (M >= 2, 3) finite
         [m]."""
         new: dict[str, np.ndarray] = {}
+        order = self.task_order
         for name, positions in done_paths.items():
-            if name not in TASK_ORDER:
-                raise ValueError(f"done_paths: task {name!r} is not one of {TASK_ORDER}")
+            if name not in order:
+                raise ValueError(f"done_paths: task {name!r} is not one of {order}")
             points = np.array(positions, dtype=float)
             if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2 \
                     or not np.all(np.isfinite(points)):
@@ -363,19 +369,19 @@ class Runner:
                                  f"[m], got shape {points.shape}")
             points.setflags(write=False)
             new[name] = points
-        changed = [k for k, name in enumerate(TASK_ORDER)
+        changed = [k for k, name in enumerate(order)
                    if not np.array_equal(new.get(name, np.zeros(0)),
                                          self._done_paths.get(name, np.zeros(0)))]
         self._done_paths = new
         if changed:
             first = changed[0]
-            self._states &= {f"{TASK_ORDER[first]}_start"} | {
-                f"{name}_{kind}" for name in TASK_ORDER[:first] for kind in ("start", "done")}
+            self._states &= {f"{order[first]}_start"} | {
+                f"{name}_{kind}" for name in order[:first] for kind in ("start", "done")}
 
     def _ensure_state(self, state: str) -> None:
         if state in self._states:
             return
-        for name in TASK_ORDER:
+        for name in self.task_order:
             if f"{name}_done" == state:
                 which = "given" if name in self._done_paths else "initial"
                 result = self.run_task(name, positions=self._done_paths.get(name))
@@ -384,7 +390,7 @@ class Runner:
                                        f"path failed: {result.message}")
                 return
         raise ValueError(f"initial_state {state!r} is not '<task>_done' of a task in "
-                         f"{TASK_ORDER}")
+                         f"{self.task_order}")
 
     def _grasp_orientation(self, task: Any) -> np.ndarray:
         """(4,) x, y, z, w: the task's orientation turned about the vertical so that the
