@@ -13,7 +13,8 @@ shared clip stack in that order, the first laid lowest (``ClipConfig.routing`` f
 it). ``Board.cables`` is in laying order. Checked once at load, each refusal naming the field
 and the value: an unknown cable or clip in a route; a clip off the plate, or nearer than
 ``routing.clearance`` [m] to another clip or a connector block, or on a bundle where it lies; a
-clip too low for the bundles stacked in it; a cable too short for its route (the straight legs
+clip too low for the bundles stacked in it; a leg passing over (within ``routing.clearance`` of)
+a clip not on its route; a cable too short for its route (the straight legs
 connector → clip → … → the last clip's far end, plus ``routing.tail`` [m]); a leg turning more
 than ``routing.max_turn`` [rad] where it leaves its connector or a clip, or where it enters
 its clip's channel (see :func:`leg_turns`). The checks that need the robot or the top camera

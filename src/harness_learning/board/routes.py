@@ -188,6 +188,15 @@ def check_routes(board: Board) -> None:
         legs = leg_turns(cable, clips)
         for leg in legs:
             where = "its connector" if leg.index == 0 else f"clip {cable.route[leg.index - 1]!r}"
+            ends = {leg.clip, *([cable.route[leg.index - 1]] if leg.index else [])}
+            for other, clip in clips.items():
+                gap = polygon_distance((leg.start, leg.end), clip_footprint(clip))
+                if other not in ends and gap < 0.5 * cable.diameter + rules.clearance:
+                    raise BoardConfigError(
+                        f"{w}.route[{leg.index}] = {leg.clip!r}: the leg from {where} passes "
+                        f"{'over' if gap <= 0.0 else f'{gap * 1e3:.1f} mm from'} clip "
+                        f"{other!r}, which is not on its route "
+                        f"(routing.clearance = {rules.clearance} m)")
             for what, turn, at in (("leaves", leg.leave, where),
                                    ("enters", leg.enter, f"the channel of {leg.clip!r}")):
                 if turn > rules.max_turn:

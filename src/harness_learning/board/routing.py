@@ -63,11 +63,13 @@ class PathShape:
       its channel and above its end (low: the clip it leaves keeps holding the bundle).
     transport_before, transport_before_later: the transport point lies this far before the
       clip (at most `transport_fraction` of the leg), at the approach height, in sub-path 1
-      and in the later ones: on the channel axis for a
-      later sub-path; for sub-path 1 beside it, on the side where the bundle lies, its held
-      axis `transport_side` beyond the clip's footprint (or on the lying bundle's line when
-      that is nearer the axis), so that the stretch ahead of the fingers, still lying on the
-      board, is not dragged into the clip's mouth before the fingers are over it.
+      and in the later ones: for a later sub-path on the straight line from its exit point to
+      the clip (on the channel axis where the two clips' channels are aligned, as on the
+      thesis' board); for sub-path 1 before the clip along its channel and beside it, on the
+      side where the bundle lies, its held axis `transport_side` beyond the clip's footprint
+      (or on the lying bundle's line when that is nearer the axis), so that the stretch ahead
+      of the fingers, still lying on the board, is not dragged into the clip's mouth before
+      the fingers are over it.
     press_clearance: the end, the bundle's axis above where it rests on the bundles below.
     entry_rise: the entry point (into the chamfer) above the end.
     approach_rise, approach_rise_later: the approach point above the entry, for sub-path 1 and
@@ -213,7 +215,11 @@ def sub_path_points(board: Board, shape: PathShape = DEFAULT_SHAPE) -> list[SubP
             before_clip = shape.transport_before if before is None else \
                 shape.transport_before_later
             ahead = min(before_clip, shape.transport_fraction * leg.length)
-            t = centre - ahead * through
+            if before is None:
+                t = centre - ahead * through
+            else:  # on the straight line from the exit: the bundle held in the clip it left
+                d = centre - np.asarray(first[:2])  # is not dragged across that channel
+                t = centre - ahead * d / max(float(np.linalg.norm(d)), 1e-12)
             if before is None:
                 t = t + _beside(board, cable.name, clip, through, shape) * np.array(
                     [-through[1], through[0]])
