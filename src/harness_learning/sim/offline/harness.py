@@ -1,7 +1,15 @@
 """learn_offline --harness: the whole harness learned in the simulated world, without ROS.
 
-    rosrun harness_learning learn_offline --harness [--harness-config config/harness.yaml] \\
-        --run-dir DIR --workers N --budget B --seed S [--resume] [--stop-after K]
+    rosrun harness_learning learn_offline --harness [--harness-config config/harness.yaml | \\
+        --board BOARD.yaml] --run-dir DIR --workers N --budget B --seed S [--resume] \\
+        [--stop-after K]
+
+The harness: --harness-config's (default config/harness.yaml, the hand-made tasks of the
+thesis' board); with --board and no --harness-config, the board file's own, generated as
+plan_board does (harness_learning.harness.generation) into DIR/board_plan (harness.yaml,
+tasks/), the world built from that board. A board it refuses ends the command with exit 2
+naming the field and the value, nothing written; a resume generates it again and refuses a
+DIR/board_plan that differs (the board changed since the run began), leaving it as it is.
 
 What harness.launch (harness_learning.ros.harness_supervisor) does, with the offline loop
 (:class:`~harness_learning.sim.offline.learn.OfflineLearning`, its worker processes) and the
@@ -33,11 +41,11 @@ the fields of the ROS final run). A final run resumed at cable k starts from cab
 start state (the earlier cables routed by their learned sub-paths), as harness.launch's does.
 Cable k's sensor noise is that of trial FINAL_TRIAL_INDEX + k of the run seed.
 
-Exit status: 0 only when the final run is done and every insertion was confirmed; 1 on a bad
-argument, config or directory, a failure, or an insertion not confirmed (the line names the
-cable and the clip; the directory stays consistent, a resume runs that cable again only when
-its line was not written); 3 when --stop-after stopped the learning; 130 on Ctrl-C (the
-finished trials are kept; --resume continues).
+Exit status: 0 only when the final run is done and every insertion was confirmed; 2 for a board
+--board refuses; 1 on a bad argument, config or directory, a failure, or an insertion not
+confirmed (the line names the cable and the clip; the directory stays consistent, a resume runs
+that cable again only when its line was not written); 3 when --stop-after stopped the learning;
+130 on Ctrl-C (the finished trials are kept; --resume continues).
 """
 
 from __future__ import annotations
@@ -47,11 +55,14 @@ import sys
 import time
 from contextlib import ExitStack
 from dataclasses import replace
+from pathlib import Path as FsPath
 from typing import Any
 
 import numpy as np
 
+from harness_learning.board.fields import BoardConfigError
 from harness_learning.harness import directory as harness_dir
+from harness_learning.harness import generation
 from harness_learning.harness import plan as harness_plan
 from harness_learning.learning.learners import load_learner_config
 from harness_learning.learning.loop import Trial
@@ -68,6 +79,7 @@ from harness_learning.sim.offline.world_cell import SETTLE_TIME, WorldSpec, tria
 FINAL_TRIAL_INDEX = 500_000  # final-run cable k: the noise of trial FINAL_TRIAL_INDEX + k
 PATH_SETTLE = 0.2  # [s] holding the path's last point before the release (Runner.run_task's)
 STOPPED = 3  # exit status when --stop-after stopped the learning
+BOARD_PLAN = "board_plan"  # DIR/board_plan: the harness generated from --board
 
 
 def _hms(seconds: float) -> str:
@@ -84,7 +96,8 @@ class OfflineSubPath(OfflineLearning):
         self.owner, self.sub = owner, sub
         super().__init__(args, owner.done_paths(sub))
         # the runner's names (<task>_start, <task>_done), the task files of the plan
-        self.spec = replace(self.spec, task=sub.name, tasks_dir=str(sub.file.parent))
+        self.spec = replace(self.spec, task=sub.name, tasks_dir=str(sub.file.parent),
+                            task_order=tuple(owner.plan.names))
         self.interrupted = owner.stop_requested
 
     def on_trial(self, trial: Trial, clock: TrialClock) -> None:
@@ -113,7 +126,7 @@ class OfflineHarness:
             if value:
                 raise ValueError(f"{flag} {value!r} does not go with --harness (the harness "
                                  "config names the tasks; each starts from its initial path)")
-        self.args = args
+        self.args = args = harness_sources(args)  # BoardConfigError: a board --board refuses
         self.plan = harness_plan.load_plan(args.harness_config)  # refused before anything moves
         _check_chain(self.plan)
         WorldSpec(str(args.board), self.plan.names[0],
@@ -207,7 +220,8 @@ class OfflineHarness:
                          noise=not a.no_noise)
         world = World(spec.board(), seed=spec.world_seed, noise=spec.noise)
         learned = {s.name: self.dir.learned_path(s.name).positions for s in self.plan.sub_paths}
-        return Runner(world, tasks_dir=self.plan.sub_paths[0].file.parent, done_paths=learned)
+        return Runner(world, tasks_dir=self.plan.sub_paths[0].file.parent, done_paths=learned,
+                      task_order=self.plan.names)
 
     def _final_cable(self, k: int, runner: Any) -> None:
         cable = self.plan.cables[k]
@@ -230,6 +244,29 @@ class OfflineHarness:
             if not ok:
                 print(f"harness: final run after cable {cable.cable}: {name} not confirmed",
                       file=sys.stderr, flush=True)
+
+
+def harness_sources(args: argparse.Namespace) -> argparse.Namespace:
+    """args with the board file and the harness config resolved (module docstring): given,
+    the defaults, or --board's generated harness written to (or, resumed, compared with)
+    DIR/board_plan. BoardConfigError for a board it refuses (nothing written); HarnessError
+    for a DIR/board_plan the board no longer gives (left as it is)."""
+    board = args.board or str(learn.DEFAULT_BOARD)
+    config = args.harness_config or str(learn.CONFIG / "harness.yaml")
+    if args.board and not args.harness_config:
+        out = FsPath(args.run_dir) / BOARD_PLAN
+        generated = generation.plan_board(FsPath(board).resolve())
+        texts = {out / "harness.yaml": generation.harness_text(generated)}
+        texts |= {out / "tasks" / f"{g.task.name}.yaml": generation.task_text(
+            g, generated.board_file) for g in generated.tasks}
+        changed = [f for f, text in texts.items() if f.exists() and f.read_text() != text]
+        if changed:  # never overwritten: the run in DIR learns those tasks
+            raise harness_plan.HarnessError(
+                f"{changed[0]}: not what {board} generates now: the board changed since the "
+                f"run began (resume it with its board, or start another --run-dir)")
+        generation.write_harness(generated, out)
+        config = str(out / "harness.yaml")
+    return argparse.Namespace(**{**vars(args), "board": board, "harness_config": config})
 
 
 def _check_chain(plan: harness_plan.HarnessPlan) -> None:
@@ -255,7 +292,14 @@ def run_harness(args: argparse.Namespace) -> int:
     """learn_offline --harness (see the module docstring); the exit status."""
     try:
         offline = OfflineHarness(args)
-        print(f"harness {args.harness_config} in {args.run_dir}: {len(offline.plan.cables)} "
+    except BoardConfigError as error:
+        print(f"learn_offline: {args.board}: {error}", file=sys.stderr)
+        return generation.INVALID_BOARD
+    except (KeyboardInterrupt, RuntimeError, ValueError, OSError) as error:
+        return ended_by(error, args.run_dir)
+    try:
+        print(f"harness {offline.args.harness_config} in {args.run_dir}: "
+              f"{len(offline.plan.cables)} "
               f"cables, sub-paths {offline.plan.names}, finished "
               f"{sorted(offline.state.finished)}, final run {offline.state.final}", flush=True)
         if not offline.learn():

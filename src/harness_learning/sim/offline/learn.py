@@ -3,8 +3,9 @@
     rosrun harness_learning learn_offline --task spc1 --workers N --run-dir DIR --budget B \\
         --seed S [--resume] [--warm-start SIM_RUN_DIR [--warm-start-factor F]] \\
         [--board-override fingers.pad_friction*=1.3 ...] [--backend process|ray]
-    rosrun harness_learning learn_offline --harness [--harness-config config/harness.yaml] \\
-        --run-dir DIR --workers N --budget B --seed S [--resume] [--stop-after K]
+    rosrun harness_learning learn_offline --harness [--harness-config config/harness.yaml | \\
+        --board BOARD.yaml] --run-dir DIR --workers N --budget B --seed S [--resume] \\
+        [--stop-after K]
 
 ``--harness`` (:mod:`harness_learning.sim.offline.harness`, whose ``main`` is the
 command's entry point and hands a single task to :func:`main` here): the six sub-paths of
@@ -64,6 +65,7 @@ from harness_learning.tasks import path as hl_path
 
 PACKAGE_ROOT = FsPath(__file__).resolve().parents[4]
 CONFIG = PACKAGE_ROOT / "config"
+DEFAULT_BOARD = CONFIG / "board.yaml"
 
 
 def parser() -> argparse.ArgumentParser:
@@ -83,7 +85,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--learner", default="", help="learner kind (ga, cmaes, bo, random); "
                     "default: the learner config's")
     ap.add_argument("--learner-config", default=str(CONFIG / "learner.yaml"))
-    ap.add_argument("--board", default=str(CONFIG / "board.yaml"))
+    ap.add_argument("--board", default="", help="the board file (default config/board.yaml); "
+                    "with --harness and no --harness-config, its harness is generated "
+                    "(plan_board) into RUN_DIR/board_plan and learned")
     ap.add_argument("--board-override", action="append", default=[], metavar="KEY*=F|KEY=V",
                     help="change board.yaml (harness_learning.sim.offline.board_overrides), "
                     "repeatable")
@@ -103,8 +107,9 @@ def parser() -> argparse.ArgumentParser:
                     "harness.launch), else 0")
     ap.add_argument("--harness", action="store_true",
                     help="learn a whole harness (its sub-paths in order, then the final run)")
-    ap.add_argument("--harness-config", default=str(CONFIG / "harness.yaml"),
-                    help="--harness: the harness config (default config/harness.yaml)")
+    ap.add_argument("--harness-config", default="",
+                    help="--harness: the harness config (default config/harness.yaml, the "
+                    "hand-made tasks; with --board: the board's generated harness)")
     ap.add_argument("--stop-after", type=int, default=0, metavar="K",
                     help="--harness: stop at the end of the generation in which this call's "
                     "K-th trial finishes (0: never); --resume continues")
@@ -155,7 +160,7 @@ class OfflineLearning:
     @staticmethod
     def world_spec(args: argparse.Namespace, done_paths: Mapping[str, np.ndarray]) -> WorldSpec:
         """The workers' world: the board with its overrides, the task, the done paths."""
-        return WorldSpec(board_file=str(args.board),
+        return WorldSpec(board_file=str(args.board or DEFAULT_BOARD),
                          task=str(_task_file(args.task, args.tasks_dir)),
                          tasks_dir=args.tasks_dir,
                          board_overrides=tuple(args.board_override),

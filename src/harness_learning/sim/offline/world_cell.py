@@ -61,13 +61,15 @@ def done_paths_spec(paths: Mapping[str, Any]) -> DonePaths:
 @dataclass(frozen=True)
 class WorldSpec:
     """What every worker builds: board_file (board.yaml) changed by board_overrides (see
-    harness_learning.sim.offline.board_overrides), the task (a name in tasks_dir or a .yaml path),
-    the sensor noise on or off, world_seed (the world's own noise stream while the start
-    states are built), done_paths (:func:`done_paths_spec`: the path of each named earlier
-    task whose run builds its ``<task>_done`` state, e.g. the learned paths of the sub-paths
-    learned before in a harness; tasks not named: their initial paths; see
-    harness_learning.sim.runner.Runner). Picklable, hashable; two specs are equal only with
-    the same done paths, so a worker rebuilds its start state when they change."""
+    harness_learning.sim.offline.board_overrides), the task (a name in tasks_dir or a .yaml
+    path), the sensor noise on or off, world_seed (the world's own noise stream while the start
+    states are built), done_paths (:func:`done_paths_spec`: the path of each named earlier task
+    whose run builds its ``<task>_done`` state, e.g. the learned paths of the sub-paths learned
+    before in a harness; tasks not named: their initial paths; see
+    harness_learning.sim.runner.Runner), task_order (the tasks of tasks_dir in harness order,
+    the chain of their initial_state; empty: the thesis' six, Runner.TASK_ORDER). Picklable,
+    hashable; two specs are equal only with the same done paths, so a worker rebuilds its start
+    state when they change."""
 
     board_file: str
     task: str
@@ -76,6 +78,7 @@ class WorldSpec:
     noise: bool = True
     world_seed: int = 0
     done_paths: DonePaths = ()
+    task_order: tuple[str, ...] = ()
 
     def board(self) -> Any:
         """The BoardConfig (overrides applied); raises naming the bad key or value."""
@@ -121,14 +124,15 @@ def setup_worker(spec: WorldSpec) -> None:
     the only part of a world's history they could see, moves no body (a force-limit stop
     while a state is built fails it with an error, it does not change it)."""
     from harness_learning.sim import World
-    from harness_learning.sim.runner import Runner
+    from harness_learning.sim.runner import TASK_ORDER, Runner
 
     if spec.same_world(_Worker.spec):
         runner = _Worker.runner
         runner.set_done_paths(spec.done_positions())
     else:
         world = World(spec.board(), seed=spec.world_seed, noise=spec.noise)
-        runner = Runner(world, tasks_dir=spec.tasks_dir, done_paths=spec.done_positions())
+        runner = Runner(world, tasks_dir=spec.tasks_dir, done_paths=spec.done_positions(),
+                        task_order=spec.task_order or TASK_ORDER)
     _Worker.spec = None  # a failure below leaves no half-built world behind as spec's
     runner.prepare(spec.task)
     _Worker.spec, _Worker.runner = spec, runner
