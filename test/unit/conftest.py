@@ -27,7 +27,8 @@ COST = {
     "test_learners_bo.py": 38.0,
     "test_sim_world.py": 30.0,
     "test_harness.py": 21.0,
-    "test_task_generation.py": 12.0,
+    "test_task_generation.py": 14.0,
+    "test_offline_board.py": 15.0,
 }
 
 

@@ -25,6 +25,7 @@ from harness_learning.harness import plan as harness_plan
 from harness_learning.robot.config import default_robot_config
 from harness_learning.robot.description import panda_kinematics
 from harness_learning.tasks.path import load_task
+from harness_learning.vision import clip_check
 
 BOARD = default_board_yaml()
 ROOT = BOARD.parents[1]
@@ -203,6 +204,27 @@ def test_plan_board_writes_the_harness_and_its_tasks(tmp_path) -> None:
     assert sorted(p.name for p in (tmp_path / "plan" / "tasks").iterdir()) == [
         "epc1.yaml", "epc2.yaml", "spc1.yaml", "spc2.yaml", "tpc1.yaml", "tpc2.yaml"]
     assert harness_plan.load_plan(tmp_path / "plan" / "harness.yaml").names[0] == "spc1"
+    camera = clip_check.load_camera_config(tmp_path / "plan" / "camera.yaml")
+    assert camera == clip_check.load_camera_config()  # the thesis' regions, as World computes
+
+
+def test_the_camera_regions_follow_the_clips_as_the_simulation_sees_them(raw, tmp_path) -> None:
+    from harness_learning.sim import World, load_board_config
+
+    r = copy.deepcopy(raw)
+    r["clips"]["clip2"].update(position=[0.57, -0.16], yaw=1.309)
+    h = generation.plan_board(board_file(tmp_path, r))
+    generation.write_harness(h, tmp_path / "out")
+    regions = clip_check.load_camera_config(tmp_path / "out" / "camera.yaml").clip_regions
+    world = World(load_board_config(board_file(tmp_path, r)), noise=False)
+    for clip in ("clip1", "clip2"):
+        roi = regions[clip]
+        assert (roi.x, roi.y, roi.width, roi.height) == world.clip_region_px(clip, margin=0.025)
+    assert (regions["clip2"].x, regions["clip2"].width) != (439, 67)  # moved with the clip
+    assert generation.changed_files(h, tmp_path / "out") == []
+    (tmp_path / "out" / "tasks" / "tpc1.yaml").write_text("edited\n")
+    assert generation.changed_files(h, tmp_path / "out") == [tmp_path / "out" / "tasks" /
+                                                             "tpc1.yaml"]
 
 
 def test_plan_board_refuses_an_invalid_board_with_exit_2_and_writes_nothing(raw,

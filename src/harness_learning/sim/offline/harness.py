@@ -256,10 +256,7 @@ def harness_sources(args: argparse.Namespace) -> argparse.Namespace:
     if args.board and not args.harness_config:
         out = FsPath(args.run_dir) / BOARD_PLAN
         generated = generation.plan_board(FsPath(board).resolve())
-        texts = {out / "harness.yaml": generation.harness_text(generated)}
-        texts |= {out / "tasks" / f"{g.task.name}.yaml": generation.task_text(
-            g, generated.board_file) for g in generated.tasks}
-        changed = [f for f, text in texts.items() if f.exists() and f.read_text() != text]
+        changed = generation.changed_files(generated, out)
         if changed:  # never overwritten: the run in DIR learns those tasks
             raise harness_plan.HarnessError(
                 f"{changed[0]}: not what {board} generates now: the board changed since the "
