@@ -22,7 +22,10 @@
   <arg name="run_dir" default="$(find harness_learning)/runs/harness" doc="harness directory: harness_state.json, one run directory per sub-path, final/final.jsonl, report.md"/>
   <arg name="budget" default="0" doc="[trials] per sub-path; 0: the learner config's (resume: each run's own)"/>
   <arg name="resume" default="false" doc="true: continue the harness in run_dir; false: start (run_dir must hold no harness nor trials)"/>
-  <arg name="harness_config" default="$(find harness_learning)/config/harness.yaml" doc="cables in routing order and their two sub-path tasks"/>
+  <arg name="harness_config" default="$(find harness_learning)/config/harness.yaml" doc="cables in routing order and their sub-path tasks (route_harness board:=FILE without harness_config: the board's generated harness, run_dir/board_plan/harness.yaml)"/>
+  <arg name="board" default="$(find harness_learning)/config/board.yaml" doc="sim:=true: the simulated board, cables and clips"/>
+  <arg name="tasks_dir" default="$(find harness_learning)/config/tasks" doc="sim:=true: sim_node's task files (the harness config's)"/>
+  <arg name="task_order" default="[spc1, spc2, tpc1, tpc2, epc1, epc2]" doc="sim:=true: sim_node's tasks in harness order (the harness config's)"/>
   <arg name="first_task" default="spc1" doc="the harness config's first sub-path: sim_node's start state"/>
   <arg name="seed" default="0" doc="seed of the learners and of the simulated sensor noise"/>
   <arg name="learner_config" default="$(find harness_learning)/config/learner.yaml" doc="learner kind, population, elite, step, score, budget"/>
@@ -37,6 +40,9 @@
 
   <include if="$(arg sim)" file="$(find harness_learning)/launch/sim.launch">
     <arg name="task" value="$(arg first_task)"/>
+    <arg name="board" value="$(arg board)"/>
+    <arg name="tasks_dir" value="$(arg tasks_dir)"/>
+    <arg name="task_order" value="$(arg task_order)"/>
     <arg name="rviz" value="false"/>
     <arg name="seed" value="$(arg seed)"/>
     <arg name="respawn_server" value="true"/>

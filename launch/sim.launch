@@ -12,6 +12,8 @@
   <arg name="max_start_distance" default="0.05" doc="[rad] the controller refuses a trajectory whose first point is farther from the joints"/>
   <arg name="max_real_time_factor" default="0.0" doc="cap of simulated s per wall s; 0 = as fast as the physics allows"/>
   <arg name="board" default="$(find harness_learning)/config/board.yaml" doc="board, cables and clips"/>
+  <arg name="tasks_dir" default="$(find harness_learning)/config/tasks" doc="the task files (TASK.yaml and the tasks its start state is built from)"/>
+  <arg name="task_order" default="[spc1, spc2, tpc1, tpc2, epc1, epc2]" doc="the tasks of tasks_dir in harness order (the chain of their initial_state)"/>
   <arg name="robot_yaml" default="$(find harness_learning)/config/robot.yaml" doc="robot, tool and server configuration"/>
   <arg name="sim_node_type" default="sim_node" doc="the simulation node's executable (a test wraps sim_node in a fault injector)"/>
   <arg name="respawn_server" default="false" doc="restart the learning server when it dies (safe in simulation: the world is reset before the next path)"/>
@@ -28,7 +30,8 @@
     <param name="max_start_distance" value="$(arg max_start_distance)"/>
     <param name="board" value="$(arg board)"/>
     <param name="robot" value="$(arg robot_yaml)"/>
-    <param name="tasks_dir" value="$(find harness_learning)/config/tasks"/>
+    <param name="tasks_dir" value="$(arg tasks_dir)"/>
+    <rosparam param="task_order" subst_value="true">$(arg task_order)</rosparam>
     <param name="max_real_time_factor" value="$(arg max_real_time_factor)"/>
     <!-- cable shapes for /harness/board at 10 Hz (rendered only while board_markers, i.e. an
          rviz, subscribes) -->

@@ -64,6 +64,7 @@ from harness_learning.tasks.task_file import ImposedWaypoint, validate_task
 from harness_learning.vision import clip_check
 
 INVALID_BOARD = 2  # exit status of plan_board for a board it refuses
+PLAN_DIR = "board_plan"  # RUN_DIR/board_plan: the harness a learning run generated from a board
 DECIMALS = 5  # positions and bounds written to 0.01 mm
 
 

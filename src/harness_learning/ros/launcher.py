@@ -12,19 +12,35 @@ from a crashed simulation. This runs the same launch file through roslaunch's ow
   names why, e.g. the lost learning server), …; the message names the node and its status.
 
 Nodes with ``respawn`` (learning_server) are restarted by roslaunch and do not count.
+
+route_harness ``board:=FILE`` without ``harness_config:=`` (:func:`harness_board_arguments`)
+learns the board's own harness: generated (harness_learning.harness.generation, as plan_board)
+into ``RUN_DIR/board_plan`` before the launch, which then gets its harness.yaml, tasks/,
+camera.yaml (the clips' regions in the top camera image), first task and task order. A board
+it refuses exits 2 naming the field and the value, nothing launched or written; a
+RUN_DIR/board_plan the board no longer gives (a resume after the board changed) exits 1, left
+as it is.
 """
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
 
 import roslaunch
 import roslaunch.parent
 import roslaunch.pmon
 import roslaunch.rlutil
 
+from harness_learning.board.fields import BoardConfigError
+from harness_learning.harness import generation
+from harness_learning.harness.plan import HarnessError
+
 FINISHER = "supervisor"  # the required node whose clean exit is a finished launch
+PACKAGE_ROOT = Path(__file__).resolve().parents[3]
+#: harness.launch's arguments that board:= sets from the generated harness
+DERIVED = ("tasks_dir", "camera_config", "first_task", "task_order")
 
 
 def node_name(process_name: str) -> str:
@@ -79,10 +95,52 @@ def parse_args(argv: Sequence[str]) -> tuple[list[str], int | None]:
     return args, port
 
 
+def harness_board_arguments(args: Sequence[str]) -> list[str]:
+    """harness.launch's name:=value arguments, with ``board:=FILE`` and no ``harness_config:=``
+    turned into the board's generated harness in RUN_DIR/board_plan (module docstring;
+    RUN_DIR: ``run_dir:=`` from the current directory, else harness.launch's default
+    runs/harness). BoardConfigError for a
+    board it refuses (nothing written), HarnessError for a board_plan it no longer gives."""
+    given = dict(a.split(":=", 1) for a in args)
+    if "board" not in given or "harness_config" in given:
+        return list(args)
+    clash = sorted(k for k in DERIVED if k in given)
+    if clash:
+        raise HarnessError(f"{clash[0]}:={given[clash[0]]} does not go with board:= (the "
+                           "board's generated harness sets it); give harness_config:= too")
+    board = Path(given["board"]).resolve()
+    run_dir = Path(given.get("run_dir") or PACKAGE_ROOT / "runs" / "harness").resolve()
+    out = run_dir / generation.PLAN_DIR
+    harness = generation.plan_board(board)
+    changed = generation.changed_files(harness, out)
+    if changed:
+        raise HarnessError(f"{changed[0]}: not what {board} generates now: the board changed "
+                           "since the run began (resume it with its board, or another run_dir)")
+    generation.write_harness(harness, out)
+    names = [g.task.name for g in harness.tasks]
+    derived = {"board": str(board), "run_dir": str(run_dir),
+               "harness_config": str(out / "harness.yaml"),
+               "tasks_dir": str(out / "tasks"), "camera_config": str(out / "camera.yaml"),
+               "first_task": names[0], "task_order": f"[{', '.join(names)}]"}
+    return [a for a in args if a.split(":=", 1)[0] not in ("board", "run_dir")] + [
+        f"{k}:={v}" for k, v in derived.items()]
+
+
 def main(argv: Sequence[str] | None = None, launch: str = "learn.launch",
-         finisher: str = FINISHER) -> None:
-    """Run `launch` (launch/harness.launch: finisher harness_supervisor) with an exit status."""
+         finisher: str = FINISHER,
+         prepare: Callable[[Sequence[str]], list[str]] | None = None) -> None:
+    """Run `launch` (launch/harness.launch: finisher harness_supervisor) with an exit status;
+    prepare: turns the arguments into the launch's (harness_board_arguments)."""
     args, port = parse_args(sys.argv[1:] if argv is None else argv)
+    if prepare is not None:
+        try:
+            args = prepare(args)
+        except BoardConfigError as error:
+            print(f"{launch}: {error}", file=sys.stderr)
+            sys.exit(generation.INVALID_BOARD)
+        except (HarnessError, OSError) as error:
+            print(f"{launch}: {error}", file=sys.stderr)
+            sys.exit(1)
     launch_file = roslaunch.rlutil.resolve_launch_arguments(["harness_learning", launch])[0]
     run_id = roslaunch.rlutil.get_or_generate_uuid(None, False)
     roslaunch.configure_logging(run_id)

@@ -35,7 +35,9 @@ fingers), ~release, ~save_state (std_srvs/Trigger), ~set_board_pose
 
 Parameters (private): task (default spc1; ~reset restores its start state), reset_state (a
 named world state ~reset restores instead, default ""), save_state_name (default "saved"),
-board (default config/board.yaml), robot (default config/robot.yaml), tasks_dir, seed (0),
+board (default config/board.yaml), robot (default config/robot.yaml), tasks_dir, task_order
+(the tasks of tasks_dir in harness order, the chain of their initial_state; default the
+thesis' six), seed (0),
 trial_seed (-1: from seed), noise (true), command_topic, max_start_distance [rad] (0.05),
 bias_drift [N/min ×3, N·m/min ×3] (zeros: off; the sensor bias grows linearly with simulated
 time from the node's start, for the tare test), joint_state_rate [Hz] (250), clock_rate [Hz]
@@ -74,6 +76,7 @@ from harness_learning.sim import SimulationFault, World, load_board_config
 from harness_learning.sim.runner import (
     PACKAGE_ROOT,
     SENSOR_PERIOD,
+    TASK_ORDER,
     TRACKING_SETTLE,
     ArmTracking,
     Runner,
@@ -446,7 +449,8 @@ def main() -> None:
         robot = load_robot_config(p("~robot", str(PACKAGE_ROOT / "config" / "robot.yaml")))
         world = World(load_board_config(p("~board", str(PACKAGE_ROOT / "config" / "board.yaml"))),
                       robot=robot, seed=int(p("~seed", 0)), noise=bool(p("~noise", True)))
-        runner = Runner(world, robot, p("~tasks_dir", str(PACKAGE_ROOT / "config" / "tasks")))
+        runner = Runner(world, robot, p("~tasks_dir", str(PACKAGE_ROOT / "config" / "tasks")),
+                        task_order=[str(t) for t in p("~task_order", list(TASK_ORDER))])
         node = SimNode(world, runner, str(p("~task", "spc1")), Rates.from_parameters(),
                        float(p("~max_real_time_factor", 0.0)),
                        max_start_distance=float(p("~max_start_distance", MAX_START_DISTANCE)),

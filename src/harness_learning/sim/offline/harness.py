@@ -79,7 +79,7 @@ from harness_learning.sim.offline.world_cell import SETTLE_TIME, WorldSpec, tria
 FINAL_TRIAL_INDEX = 500_000  # final-run cable k: the noise of trial FINAL_TRIAL_INDEX + k
 PATH_SETTLE = 0.2  # [s] holding the path's last point before the release (Runner.run_task's)
 STOPPED = 3  # exit status when --stop-after stopped the learning
-BOARD_PLAN = "board_plan"  # DIR/board_plan: the harness generated from --board
+BOARD_PLAN = generation.PLAN_DIR  # DIR/board_plan: the harness generated from --board
 
 
 def _hms(seconds: float) -> str:
