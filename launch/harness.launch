@@ -1,5 +1,6 @@
 <?xml version="1.0"?>
-<!-- Route the whole harness: learn the six sub-paths of config/harness.yaml in order,
+<!-- Route the whole harness: learn the sub-paths of config/harness.yaml (route_harness
+     board:=FILE: of the board's generated harness, run_dir/board_plan) in order,
      each in run_dir/TASK/ from the state the earlier sub-paths' learned paths leave, then the
      final run (each cable's learned sub-paths joined, one goal per cable, the top camera
      checking every insertion so far) and the harness report run_dir/report.md. sim:=true brings

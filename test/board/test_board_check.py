@@ -2,7 +2,7 @@
 world's truth and the top camera agree), each from the state the earlier ones leave, earlier
 insertions kept, and the final run routing all three cables.
 
-Not in the unit suite (test/unit): the run takes 68 s CPU (133 s wall at load 8 on the 2-core
+Not in the unit suite (test/unit): the run takes 67 s CPU (148 s wall at load 8 on the 2-core
 box), more than a unit test may cost. `make board-check` runs it.
 """
 

@@ -29,6 +29,7 @@ COST = {
     "test_harness.py": 21.0,
     "test_task_generation.py": 14.0,
     "test_offline_board.py": 15.0,
+    "test_route_harness_board.py": 10.0,
 }
 
 
