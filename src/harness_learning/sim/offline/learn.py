@@ -21,7 +21,9 @@ performed at once by a :class:`~harness_learning.sim.offline.world_cell.WorldCel
 processes (or Ray actors), each with its own world in the task's start state, and remembered
 in the learner's order. The run directory has learn.launch's format (task.yaml, trials.jsonl,
 checkpoint.json, best_path.yaml, the report), so ``rosrun harness_learning report DIR`` and
-``--resume`` work on it. With the same seed, 1 and N workers make the same trials.
+``--resume`` work on it. With the same seed, 1 and N workers make the same trials, on a Ray
+cluster's nodes too (``--backend ray --ray-address HOST:PORT``; what the nodes and this
+process need, token authentication included, is ``--help``'s last part, :data:`RAY_HELP`).
 
 A line per trial (its score, the best) and a progress line with the ETA are printed.
 Exit status 0 when learning stopped (budget, saturation), 1 on a bad argument or a failure
@@ -65,9 +67,29 @@ from harness_learning.tasks import path as hl_path
 PACKAGE_ROOT = FsPath(__file__).resolve().parents[4]
 CONFIG = PACKAGE_ROOT / "config"
 
+RAY_HELP = """\
+a Ray cluster (--backend ray --ray-address HOST:PORT):
+  Every node has this package's checkout at the same path as here (the actors read the
+  board and task files by the paths this run gives), built (`make setup`), and runs
+  `source scripts/env.sh` before its `ray start`: the actors inherit the node's environment
+  (PYTHONPATH, MUJOCO_GL), not this process'. The run directory stays here.
+  Token authentication: a head started while a token exists (RAY_AUTH_TOKEN, the file
+  RAY_AUTH_TOKEN_PATH names, or ~/.ray/auth_token, which any local Ray run makes) accepts
+  only processes that send it, and Ray sends it to an explicit address only with
+  RAY_AUTH_MODE=token. So on every node, before `ray start`, and here:
+    export RAY_AUTH_MODE=token
+  and the head's token (`ray get-auth-token` on the head prints it; `--generate` makes one)
+  in RAY_AUTH_TOKEN, in the file RAY_AUTH_TOKEN_PATH names, or in ~/.ray/auth_token.
+  A refused connection ends the run with exit status 1 and a line naming what is missing
+  (RAY_AUTH_MODE, a token, the right token); so does a cluster with fewer CPUs than
+  --workers (`ray start --num-cpus N` sets a node's). README: "Learning on a Ray cluster".
+"""
+
 
 def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="learn_offline", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="learn_offline", description=__doc__.split("\n\n")[0],
+                                 epilog=RAY_HELP,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", default="", help="task name (config/tasks/NAME.yaml) or file; "
                     "required without --harness")
     ap.add_argument("--run-dir", required=True, help="the run directory (learn.launch's "
@@ -93,8 +115,13 @@ def parser() -> argparse.ArgumentParser:
                     help="start from this run's best path and search step")
     ap.add_argument("--warm-start-factor", type=float, default=1.0,
                     help="scale of the warm start's search step (default 1)")
-    ap.add_argument("--backend", choices=("process", "ray"), default="process")
-    ap.add_argument("--ray-address", default="", help="Ray cluster (default: start a local one)")
+    ap.add_argument("--backend", choices=("process", "ray"), default="process",
+                    help="process: --workers processes on this machine; ray: --workers Ray "
+                    "actors (one CPU each, spread over the cluster's nodes; see below)")
+    ap.add_argument("--ray-address", default="", metavar="HOST:PORT",
+                    help="--backend ray: the running cluster's head (its `ray start --head "
+                    "--port PORT`), or auto (the one started on this machine); default: a "
+                    "local Ray with --workers CPUs, started and stopped by this run")
     ap.add_argument("--no-noise", action="store_true", help="simulated sensor without noise")
     ap.add_argument("--no-report", action="store_true", help="do not write the report")
     ap.add_argument("--evaluation-runs", type=int, default=-1, metavar="N",
@@ -112,11 +139,20 @@ def parser() -> argparse.ArgumentParser:
 
 
 def make_pool(backend: str, workers: int, spec: WorldSpec, ray_address: str = "") -> Any:
-    """The workers: processes (WorkerPool) or Ray actors (RayPool), each set up with spec."""
+    """The workers: processes (WorkerPool) or Ray actors (RayPool), each set up with spec;
+    for Ray, a line naming the nodes the actors run on. A Ray cluster that refuses this
+    process (no RAY_AUTH_MODE=token, no token, a wrong one) or is short of CPUs raises
+    RayClusterError (a RuntimeError) naming what is missing."""
     if backend == "ray":
         from harness_learning.sim.offline.ray_pool import RayPool
 
-        return RayPool(workers, setup_worker, (spec,), address=ray_address or None)
+        pool = RayPool(workers, setup_worker, (spec,), address=ray_address or None)
+        try:
+            print(pool.describe(), flush=True)  # waits for the actors' set-up
+        except BaseException:
+            pool.close()
+            raise
+        return pool
     return WorkerPool(workers, setup_worker, (spec,))
 
 
