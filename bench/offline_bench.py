@@ -43,6 +43,17 @@ trials (the issue's target: ≤ 1/3).
         [--ceiling-units 4]
     python bench/offline_bench.py warm [--seeds 0 1 2] [--sim-budget 24] [--budget 24]
         [--workers 2] [--learner ga] [--warm-start-factor 1.0] [--json offline_warm.json]
+    python bench/offline_bench.py ray [--task spc1] [--trials 8] [--rounds R] [--ceiling-units 4]
+        [--ceiling-scale 1.0] [--json FILE] [--quick]
+
+ray: trials per minute of 1, 2 and 4 Ray actors (RayPool, one CPU each, spread over the nodes)
+on a local two-node cluster (ray_pool.LocalCluster: a head and a second raylet on this machine,
+RAY_NODE_CPUS logical CPUs, token authentication), the three pools held at once, R rounds
+(default 2) of the same --trials trials on each, the counts in turns as in speed; printed as a
+markdown table: beside each count, its ratio to one worker's and the machine's ceiling for that
+many processes (ceiling_for: the units of speed's ceiling by 1 process and shared by w, the
+better of before and after). --quick: the same with QUICK_RAY's small sample (one round of 4
+trials, ceiling units a twentieth of their size).
 """
 
 from __future__ import annotations
@@ -70,6 +81,7 @@ from harness_learning.sim.offline.world_cell import (
     WorldCell,
     WorldSpec,
     setup_worker,
+    trial_noise_seed,
     world_trial,
 )
 from harness_learning.tasks.path import Path, load_task
@@ -176,22 +188,26 @@ def setup_ceiling(spec: WorldSpec) -> None:
     _CEILING["world"] = world
 
 
-def ceiling_unit(kind: str) -> float:
-    """One unit of the ceiling's fixed work in this worker; its CPU time [s]."""
+def ceiling_unit(job: tuple[str, float]) -> float:
+    """One unit of the ceiling's fixed work (kind, scale: a share of its full size) in this
+    worker; its CPU time [s]."""
+    kind, scale = job
     cpu0 = time.process_time()
     if kind == "python":
         x = 0
-        for i in range(CEILING_LOOP):
+        for i in range(round(scale * CEILING_LOOP)):
             x += i * i
     else:
         world = _CEILING["world"]
-        world.step(world.joint_positions, n=max(1, round(CEILING_SIM_SECONDS / world.dt)))
+        world.step(world.joint_positions,
+                   n=max(1, round(scale * CEILING_SIM_SECONDS / world.dt)))
     return time.process_time() - cpu0
 
 
-def ceiling(task: str, units: int) -> dict[str, Any]:
-    """The machine's parallel ceiling: `units` units of each kind by 1 worker, then by 2 at
-    once; wall [s], CPU [s] per unit and the ratio of the walls (2 / 1)."""
+def ceiling(task: str, units: int, scale: float = 1.0) -> dict[str, Any]:
+    """The machine's parallel ceiling: `units` units of each kind (`scale` of their full size)
+    by 1 worker, then by 2 at once; wall [s], CPU [s] per unit and the ratio of the walls
+    (2 / 1)."""
     out: dict[str, Any] = {}
     pools = {w: WorkerPool(w, setup_ceiling, (_spec(task),)) for w in (1, 2)}
     try:
@@ -201,7 +217,7 @@ def ceiling(task: str, units: int) -> dict[str, Any]:
             row: dict[str, Any] = {}
             for w, pool in pools.items():
                 t0 = time.perf_counter()
-                cpu = pool.map(ceiling_unit, [kind] * units)
+                cpu = pool.map(ceiling_unit, [(kind, scale)] * units)
                 row[w] = {"wall": time.perf_counter() - t0, "cpu_per_unit": float(np.mean(cpu))}
             row["ratio"] = row[2]["wall"] / row[1]["wall"]
             out[kind] = row
@@ -438,6 +454,168 @@ def warm(args: argparse.Namespace) -> None:
     print(f"run directories in {out}; wrote {args.json}")
 
 
+# --- ray: trials per minute on Ray actors spread over a local two-node cluster -------------
+
+RAY_WORKER_COUNTS = (1, 2, 4)
+RAY_NODE_CPUS = (4, 3)  # logical CPUs of the head and the second node: the three pools at once
+#: --quick's settings of the ray measurement (its other arguments keep their defaults)
+QUICK_RAY = {"trials": 4, "rounds": 1, "ceiling_units": 4, "ceiling_scale": 0.05}
+
+
+def ceiling_for(pool: WorkerPool, units: int, counts: tuple[int, ...],
+                scale: float = 1.0) -> dict[str, Any]:
+    """The machine's parallel ceiling for each worker count w of `counts` (the pool has at
+    least max(counts) workers set up by setup_ceiling): `units` units of each kind
+    (ceiling_unit, `scale` of their full size) as w jobs of units / w units each, so w
+    processes at once share the same work; per kind and count the wall [s] and the speed-up
+    wall(counts[0]) / wall(w) (2 on two full cores, for any w >= 2, counts[0] = 1)."""
+    out: dict[str, Any] = {}
+    for kind in ("python", "mujoco"):
+        walls = {}
+        for w in counts:
+            t0 = time.perf_counter()
+            pool.map(ceiling_unit, [(kind, scale * units / w)] * w)
+            walls[w] = time.perf_counter() - t0
+        out[kind] = {w: {"wall": walls[w], "speedup": walls[counts[0]] / walls[w]}
+                     for w in counts}
+    return out
+
+
+def ray_rounds(address: str, task: str, trials: int, rounds: int,
+               seed: int) -> dict[int, dict[str, Any]]:
+    """For each of RAY_WORKER_COUNTS a RayPool on the cluster at `address` (held at once, set
+    up before any timing), then `rounds` rounds in turns (1, 2, 4, then 4, 2, 1, ...) of the
+    same `trials` trials (the task's initial path, noise seeds of run `seed`) on each pool;
+    per count: the rounds' walls [s], trials per minute, the actors' placement, the load
+    average (1 min) before and after each round, the trials' outcomes."""
+    import ray
+
+    from harness_learning.sim.offline.ray_pool import RayPool, check_cluster_access
+
+    spec = _spec(task)
+    positions = load_task(CONFIG / "tasks" / f"{task}.yaml").initial_path.positions
+    jobs = [TrialJob(spec, positions, trial_noise_seed(seed, k)) for k in range(trials)]
+    check_cluster_access(address)
+    ray.init(address=address, include_dashboard=False, log_to_driver=False)  # the pools' Ray
+    pools: dict[int, Any] = {}
+    try:
+        for w in RAY_WORKER_COUNTS:
+            pools[w] = RayPool(w, setup_worker, (spec,), address=address)
+        placement = {w: pool.describe() for w, pool in pools.items()}  # waits for set-up
+        walls: dict[int, list[float]] = {w: [] for w in pools}
+        outcomes: dict[int, list[Any]] = {}
+        loads = [_load()]
+        for r in range(rounds):
+            for w in (RAY_WORKER_COUNTS if r % 2 == 0 else RAY_WORKER_COUNTS[::-1]):
+                t0 = time.perf_counter()
+                outcomes[w] = pools[w].map(world_trial, jobs)
+                walls[w].append(time.perf_counter() - t0)
+                loads.append(_load())
+    finally:
+        for pool in pools.values():
+            pool.close()
+        ray.shutdown()
+    return {w: {"walls": walls[w], "trials_per_minute": 60.0 * trials * rounds / sum(walls[w]),
+                "placement": placement[w], "loads": loads,
+                "trials": [(o.success, o.insertion, np.asarray(o.forces).tolist())
+                           for o in outcomes[w]]}
+            for w in RAY_WORKER_COUNTS}
+
+
+def print_ray_table(runs: dict[int, dict[str, Any]], before: dict[str, Any],
+                    after: dict[str, Any]) -> None:
+    """The ray measurement's markdown table: per worker count its rounds' walls, trials per
+    minute, the ratio to one worker's, the machine's ceiling for that many processes (the
+    better of before and after, each kind of work) and the ratio over the MuJoCo ceiling."""
+    one = runs[RAY_WORKER_COUNTS[0]]["trials_per_minute"]
+    rows = []
+    for w, run in runs.items():
+        ratio = run["trials_per_minute"] / one
+        ceil = {k: max(before[k][w]["speedup"], after[k][w]["speedup"]) for k in before}
+        rows.append([str(w), " ".join(f"{x:.1f}" for x in run["walls"]),
+                     f"{run['trials_per_minute']:.1f}", f"{ratio:.2f}",
+                     f"{ceil['python']:.2f}", f"{ceil['mujoco']:.2f}",
+                     f"{ratio / ceil['mujoco']:.2f}"])
+    header = ["workers", "round walls [s]", "trials/min", "vs 1 worker", "ceiling python",
+              "ceiling MuJoCo", "vs MuJoCo ceiling"]
+    print("| " + " | ".join(header) + " |")
+    print("|" + "|".join("---" for _ in header) + "|")
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
+
+
+def ray_speed(args: argparse.Namespace) -> None:
+    """The ``ray`` measurement (module docstring): the ceiling, trials per minute on the
+    cluster, the ceiling again; printed as a table."""
+    from harness_learning.sim.offline.ray_pool import LocalCluster
+
+    units, scale = args.ceiling_units, args.ceiling_scale
+    with WorkerPool(max(RAY_WORKER_COUNTS), setup_ceiling, (_spec(args.task),)) as pool:
+        pool.wait_ready()  # its workers idle (blocked on their pipe) while Ray runs
+        before = ceiling_for(pool, units, RAY_WORKER_COUNTS, scale)
+        with LocalCluster(RAY_NODE_CPUS) as cluster:
+            os.environ.update(cluster.client_env)  # before this process' first use of Ray
+            runs = ray_rounds(cluster.address, args.task, args.trials, args.rounds, args.seed)
+        after = ceiling_for(pool, units, RAY_WORKER_COUNTS, scale)
+    print(f"{time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} CPUs; Ray {_ray_version()} "
+          f"cluster of 2 nodes on this machine (head {RAY_NODE_CPUS[0]}, second node "
+          f"{RAY_NODE_CPUS[1]} logical CPUs), task {args.task}: {args.rounds} round(s) of the "
+          f"same {args.trials} trials (its initial path, noise seeds of run {args.seed}) per "
+          "worker count, the counts in turns")
+    for w, run in runs.items():
+        print(f"  {w} worker(s): {run['placement']}")
+    print_ray_table(runs, before, after)
+    print("vs 1 worker: trials per minute over 1 worker's; ceiling: the wall of "
+          f"{units} units of fixed work ({ceiling_name('python', scale)}; "
+          f"{ceiling_name('mujoco', scale)}) by 1 process over their wall shared by w processes "
+          "at once, in the same pool of 4 (the better of before and after; 2.00 on two full "
+          "cores); vs MuJoCo ceiling: vs 1 worker over the MuJoCo ceiling (1.00: all the "
+          "machine allows)")
+    print("load average (1 min) before and after each round: "
+          + " ".join(f"{x:.1f}" for x in runs[RAY_WORKER_COUNTS[0]]["loads"]))
+    same = all(run["trials"] == runs[RAY_WORKER_COUNTS[0]]["trials"] for run in runs.values())
+    print(f"same trials for {', '.join(map(str, RAY_WORKER_COUNTS))} workers: {same}")
+    if args.json:
+        FsPath(args.json).write_text(json.dumps(
+            {"args": vars(args), "runs": {w: {k: v for k, v in r.items() if k != "trials"}
+                                          for w, r in runs.items()},
+             "ceiling_before": before, "ceiling_after": after}, indent=1, default=str))
+
+
+def _ray_version() -> str:
+    import ray
+
+    return ray.__version__
+
+
+def ceiling_name(kind: str, scale: float) -> str:
+    """What one unit of the ceiling's `kind` of work is, at `scale` of its full size."""
+    if kind == "python":
+        return f"pure-Python loop ({round(scale * CEILING_LOOP):.2g} iterations)"
+    return f"MuJoCo world ({scale * CEILING_SIM_SECONDS:g} s simulated, start state)"
+
+
+def add_ray_parser(sub: Any, quick: bool) -> None:
+    """The ``ray`` subcommand's options; `quick` (--quick given): QUICK_RAY's settings are
+    the defaults (an explicit option still wins)."""
+    rp = sub.add_parser("ray", help="trials per minute for 1, 2, 4 Ray actors on a local "
+                        "two-node cluster, beside the machine's ceiling")
+    rp.add_argument("--task", default="spc1")
+    rp.add_argument("--trials", type=int, default=8, help="trials a round (a multiple of 4 "
+                    "keeps every actor of the 4-worker pool busy)")
+    rp.add_argument("--rounds", type=int, default=2)
+    rp.add_argument("--seed", type=int, default=0, help="the trials' noise seeds' run seed")
+    rp.add_argument("--ceiling-units", type=int, default=4,
+                    help="units of fixed work of each kind for the machine's ceiling")
+    rp.add_argument("--ceiling-scale", type=float, default=1.0,
+                    help="size of a ceiling unit, a share of its full size")
+    rp.add_argument("--json", default="", help="write the measurements to this file")
+    rp.add_argument("--quick", action="store_true", help="a small sample: " + ", ".join(
+        f"--{k.replace('_', '-')} {v}" for k, v in QUICK_RAY.items()))
+    if quick:
+        rp.set_defaults(**QUICK_RAY)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="what", required=True)
@@ -473,8 +651,9 @@ def main() -> None:
     wp.add_argument("--out", default="", help="directory of the run directories (default: a "
                     "new temporary one)")
     wp.add_argument("--json", default="offline_warm.json")
+    add_ray_parser(sub, "--quick" in sys.argv[1:])
     args = ap.parse_args()
-    speed(args) if args.what == "speed" else warm(args)
+    {"speed": speed, "warm": warm, "ray": ray_speed}[args.what](args)
 
 
 if __name__ == "__main__":
