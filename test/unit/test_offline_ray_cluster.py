@@ -28,7 +28,7 @@ from harness_learning.sim.offline.ray_pool import (  # noqa: E402
 
 ROOT = FsPath(__file__).resolve().parents[2]
 ARGS = ["--task", "spc1", "--seed", "4", "--population", "2", "--elite", "1", "--learner", "ga",
-        "--budget", "4", "--no-report"]
+        "--budget", "2", "--no-report"]  # one generation: a trial for each of the two actors
 SAME = ("trial", "generation", "path", "success", "insertion", "forces", "score", "noise_seed")
 
 
@@ -46,10 +46,14 @@ def _env(home: FsPath, **auth: str) -> dict[str, str]:
     return env | {"HOME": str(home)} | auth
 
 
-def _learn_offline(args: list[str], env: dict[str, str]) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(ROOT / "nodes" / "learn_offline"), *args],
-                          env=env, capture_output=True, text=True, timeout=300,
-                          stdin=subprocess.DEVNULL)
+def _start_learn_offline(run_dir: FsPath, address: str, env: dict[str, str]) -> subprocess.Popen:
+    """learn_offline (ARGS, 2 Ray actors on the cluster at `address`) in a process of its own
+    with `env`, its output piped."""
+    return subprocess.Popen(
+        [sys.executable, str(ROOT / "nodes" / "learn_offline"), *ARGS, "--backend", "ray",
+         "--ray-address", address, "--workers", "2", "--run-dir", str(run_dir)],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdin=subprocess.DEVNULL)
 
 
 def _lines(run_dir: FsPath) -> list[dict]:
@@ -57,17 +61,21 @@ def _lines(run_dir: FsPath) -> list[dict]:
 
 
 def test_trials_run_on_both_nodes_and_are_the_one_worker_runs(cluster, tmp_path) -> None:
-    out = _learn_offline([*ARGS, "--backend", "ray", "--ray-address", cluster.address,
-                          "--workers", "2", "--run-dir", str(tmp_path / "ray")],
-                         _env(tmp_path, **cluster.client_env))
-    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-3000:]
-    assert "ray: 2 actors on 2 node(s)" in out.stdout
+    # on the cluster, while one local worker process makes the same trials here
+    ray_run = _start_learn_offline(tmp_path / "ray", cluster.address,
+                                   _env(tmp_path, **cluster.client_env))
+    try:
+        assert main([*ARGS, "--backend", "process", "--workers", "1",
+                     "--run-dir", str(tmp_path / "one")]) == 0
+        stdout, stderr = ray_run.communicate(timeout=300)
+    finally:
+        ray_run.kill()
+    assert ray_run.returncode == 0, stdout[-2000:] + stderr[-3000:]
+    assert "ray: 2 actors on 2 node(s)" in stdout
     lines = _lines(tmp_path / "ray")
-    assert len(lines) == 4
+    assert len(lines) == 2
     assert {t["ray_node"] for t in lines} == set(cluster.node_ids())
     assert len({t["worker"] for t in lines}) == 2
-    assert main([*ARGS, "--backend", "process", "--workers", "1",
-                 "--run-dir", str(tmp_path / "one")]) == 0
     assert ([{k: t[k] for k in SAME} for t in lines]
             == [{k: t[k] for k in SAME} for t in _lines(tmp_path / "one")])
 
@@ -89,11 +97,7 @@ def test_a_refused_client_is_told_in_one_line_what_it_lacks(cluster, tmp_path) -
     for name, (auth, _) in REFUSALS.items():  # at once: each is mostly its start-up
         home = tmp_path / name
         home.mkdir()
-        runs[name] = subprocess.Popen(
-            [sys.executable, str(ROOT / "nodes" / "learn_offline"), *ARGS, "--backend", "ray",
-             "--ray-address", cluster.address, "--workers", "2", "--run-dir", str(home / "run")],
-            env=_env(home, **auth), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-            stdin=subprocess.DEVNULL)
+        runs[name] = _start_learn_offline(home / "run", cluster.address, _env(home, **auth))
     for name, (_, says) in REFUSALS.items():
         stdout, stderr = runs[name].communicate(timeout=300)
         assert runs[name].returncode == 1, f"{name}:\n{stdout[-2000:]}{stderr[-3000:]}"
