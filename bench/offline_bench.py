@@ -51,9 +51,10 @@ on a local two-node cluster (ray_pool.LocalCluster: a head and a second raylet o
 RAY_NODE_CPUS logical CPUs, token authentication), the three pools held at once, R rounds
 (default 2) of the same --trials trials on each, the counts in turns as in speed; printed as a
 markdown table: beside each count, its ratio to one worker's and the machine's ceiling for that
-many processes (ceiling_for: the units of speed's ceiling by 1 process and shared by w, the
-better of before and after). --quick: the same with QUICK_RAY's small sample (one round of 4
-trials, ceiling units a twentieth of their size).
+many processes (ceiling_for: the units of speed's ceiling by 1 process and shared by w, each
+worker in a session of its own as each node is; the better of before and after). --quick: the
+same with QUICK_RAY's small sample (one round of 4 trials, ceiling units a twentieth of their
+size).
 """
 
 from __future__ import annotations
@@ -462,10 +463,19 @@ RAY_NODE_CPUS = (4, 3)  # logical CPUs of the head and the second node: the thre
 QUICK_RAY = {"trials": 4, "rounds": 1, "ceiling_units": 4, "ceiling_scale": 0.05}
 
 
+def setup_ceiling_alone(spec: WorldSpec) -> None:
+    """setup_ceiling in a session of its own: the scheduler shares the CPU between sessions
+    first (Linux autogroups), and each LocalCluster node is a session, so ceiling workers in
+    one session would get less of a busy machine than the actors of two nodes; each in its
+    own, they get at least as much."""
+    os.setsid()
+    setup_ceiling(spec)
+
+
 def ceiling_for(pool: WorkerPool, units: int, counts: tuple[int, ...],
                 scale: float = 1.0) -> dict[str, Any]:
     """The machine's parallel ceiling for each worker count w of `counts` (the pool has at
-    least max(counts) workers set up by setup_ceiling): `units` units of each kind
+    least max(counts) workers set up by setup_ceiling_alone): `units` units of each kind
     (ceiling_unit, `scale` of their full size) as w jobs of units / w units each, so w
     processes at once share the same work; per kind and count the wall [s] and the speed-up
     wall(counts[0]) / wall(w) (2 on two full cores, for any w >= 2, counts[0] = 1)."""
@@ -550,7 +560,7 @@ def ray_speed(args: argparse.Namespace) -> None:
     from harness_learning.sim.offline.ray_pool import LocalCluster
 
     units, scale = args.ceiling_units, args.ceiling_scale
-    with WorkerPool(max(RAY_WORKER_COUNTS), setup_ceiling, (_spec(args.task),)) as pool:
+    with WorkerPool(max(RAY_WORKER_COUNTS), setup_ceiling_alone, (_spec(args.task),)) as pool:
         pool.wait_ready()  # its workers idle (blocked on their pipe) while Ray runs
         before = ceiling_for(pool, units, RAY_WORKER_COUNTS, scale)
         with LocalCluster(RAY_NODE_CPUS) as cluster:
