@@ -194,14 +194,19 @@ def _route(name: str, d: dict, clip_names: list[str]) -> tuple[str, ...]:
     if not isinstance(route, list) or not route:
         raise BoardConfigError(f"{w} = {quote_repr(route)}: expected a list of one or more "
                                "clip names")
-    for k, clip in enumerate(route):
-        if clip not in clip_names:
-            raise BoardConfigError(f"{w}[{k}] = {quote_repr(clip)}: unknown clip "
-                                   f"(known: {sorted(clip_names)})")
-        if clip in route[:k]:
-            raise BoardConfigError(f"{w}[{k}] = {clip!r}: the route goes through it twice "
-                                   f"(also {w}[{route.index(clip)}])")
+    _known_once(w, route, clip_names, "clip", "the route goes through it twice")
     return tuple(route)
+
+
+def _known_once(where: str, names: list, known: Any, kind: str, twice: str) -> None:
+    """Refuse an entry of the list `where` that is not in `known` or repeats an earlier one."""
+    for k, name in enumerate(names):
+        if name not in known:
+            raise BoardConfigError(f"{where}[{k}] = {quote_repr(name)}: unknown {kind} "
+                                   f"(known: {sorted(known)})")
+        if name in names[:k]:
+            raise BoardConfigError(f"{where}[{k}] = {name!r}: {twice} "
+                                   f"(also {where}[{names.index(name)}])")
 
 
 def _rules(raw: dict, cables: dict[str, Any]) -> RoutingRules:
@@ -211,13 +216,7 @@ def _rules(raw: dict, cables: dict[str, Any]) -> RoutingRules:
     order = require(d, "order", w)
     if not isinstance(order, list) or not order:
         raise BoardConfigError(f"{w}.order = {quote_repr(order)}: expected a list of cable names")
-    for k, cable in enumerate(order):
-        if cable not in cables:
-            raise BoardConfigError(f"{w}.order[{k}] = {quote_repr(cable)}: unknown cable "
-                                   f"(known: {sorted(cables)})")
-        if cable in order[:k]:
-            raise BoardConfigError(f"{w}.order[{k}] = {cable!r}: laid twice "
-                                   f"(also {w}.order[{order.index(cable)}])")
+    _known_once(f"{w}.order", order, cables, "cable", "laid twice")
     missing = [c for c in cables if c not in order]
     if missing:
         raise BoardConfigError(f"{w}.order = {quote_repr(order)}: cable {missing[0]!r} is "
