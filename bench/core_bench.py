@@ -16,7 +16,10 @@
    joint limits. Times are wall clock around the Python call (the KDL loop's Python overhead,
    about 1 us per step, is inside its time).
 
-Run: python bench/core_bench.py [--ik-poses 10000] [--seed 0]
+Each comparison prints a markdown table. --quick: the same code path with 200 IK poses, 100 FK
+checks and shorter timing loops (a few seconds).
+
+Run: python bench/core_bench.py [--ik-poses 10000] [--seed 0] [--quick]
 """
 
 from __future__ import annotations
@@ -39,6 +42,17 @@ FLANGE_D = 0.107
 POSITION_TOLERANCE = 1e-5  # [m]
 ORIENTATION_TOLERANCE = 1e-5  # [rad]
 TIME_LIMIT = 0.005  # [s] per solve (TRAC-IK's protocol)
+QUICK_IK_POSES = 200  # IK poses with --quick
+QUICK_FK_CHECKS = 100  # random joint vectors of the FK agreement check with --quick
+QUICK_MIN_TIME = 0.02  # [s] timing loop of one resampling measurement with --quick (else 0.2)
+
+
+def print_table(header: list[str], rows: list[list[str]]) -> None:
+    """A markdown table: header, separator, one line per row."""
+    print("| " + " | ".join(header) + " |")
+    print("|" + "|".join("---" for _ in header) + "|")
+    for r in rows:
+        print("| " + " | ".join(r) + " |")
 
 
 def numpy_resample(forces: np.ndarray, n_r: int = 1000) -> np.ndarray:
@@ -67,15 +81,17 @@ def per_call(fn, arg: np.ndarray, repeats: int = 7, min_time: float = 0.2) -> fl
     return best
 
 
-def bench_resampling(rng: np.random.Generator) -> None:
+def bench_resampling(rng: np.random.Generator, min_time: float = 0.2) -> None:
+    """C++ against numpy resampling; each time the best of 7 loops of >= min_time / 10 [s]."""
     print("== resample_forces to N_r = 1000, equal bins (best of 7, per call)")
-    print(f"{'N_s':>8} {'C++ [us]':>10} {'numpy [us]':>11} {'numpy/C++':>10}")
+    rows = []
     for n_s in (2_999, 10_000, 100_000):
         forces = rng.uniform(0.0, 20.0, size=n_s)
         np.testing.assert_allclose(core.resample_forces(forces), numpy_resample(forces), rtol=1e-12)
-        t_cpp = per_call(core.resample_forces, forces)
-        t_np = per_call(numpy_resample, forces)
-        print(f"{n_s:>8} {t_cpp * 1e6:>10.1f} {t_np * 1e6:>11.1f} {t_np / t_cpp:>10.2f}")
+        t_cpp = per_call(core.resample_forces, forces, min_time=min_time)
+        t_np = per_call(numpy_resample, forces, min_time=min_time)
+        rows.append([str(n_s), f"{t_cpp * 1e6:.1f}", f"{t_np * 1e6:.1f}", f"{t_np / t_cpp:.2f}"])
+    print_table(["N_s", "C++ [us]", "numpy [us]", "numpy/C++"], rows)
 
 
 def dh(a: float, d: float, alpha: float, theta: float) -> np.ndarray:
@@ -194,33 +210,33 @@ class IkTally:
             self.ok[-1] = True
             self.worst = (max(self.worst[0], pos), max(self.worst[1], rot))
 
-    def row(self, n: int) -> str:
+    def row(self, n: int) -> list[str]:
         t = np.asarray(self.times) * 1e3
         ok, claimed = 100.0 * self.verified / n, 100.0 * self.claimed / n
         in_cpu = 100.0 * np.count_nonzero(np.asarray(self.ok) & (np.asarray(self.cpu)
                                                                 <= TIME_LIMIT)) / n
-        return (f"{self.name:<36} {ok:>7.2f} {claimed:>8.2f} {in_cpu:>8.2f}"
-                f" {np.median(t):>8.3f} {np.percentile(t, 90):>8.3f} {t.max():>8.3f}"
-                f" {np.median(self.cpu) * 1e3:>8.3f}"
-                f" {self.worst[0] * 1e6:>7.2f} {self.worst[1] * 1e6:>7.2f}")
+        return [self.name, f"{ok:.2f}", f"{claimed:.2f}", f"{in_cpu:.2f}",
+                f"{np.median(t):.3f}", f"{np.percentile(t, 90):.3f}", f"{t.max():.3f}",
+                f"{np.median(self.cpu) * 1e3:.3f}",
+                f"{self.worst[0] * 1e6:.2f}", f"{self.worst[1] * 1e6:.2f}"]
 
 
 def check_fk_agreement(kin, kdl_solver: KdlSolver | None, tool: ToolConfig,
-                       rng: np.random.Generator) -> None:
-    """Largest FK differences core vs DH checker (and KDL chain vs DH) over random joints."""
+                       rng: np.random.Generator, n: int = 1000) -> None:
+    """Largest FK differences core vs DH checker (and KDL chain vs DH) over n random joints."""
     worst_core, worst_kdl = [0.0, 0.0], [0.0, 0.0]
-    for q in rng.uniform(kin.lower, kin.upper, size=(1000, 7)):
+    for q in rng.uniform(kin.lower, kin.upper, size=(n, 7)):
         ref = dh_fk(q, tool)
         worst_core = np.maximum(worst_core, pose_errors(kin.forward(q), ref))
         if kdl_solver is not None:
             worst_kdl = np.maximum(worst_kdl, pose_errors(kdl_solver.forward(q), ref))
-    print(f"FK agreement over 1000 random joint vectors: core vs DH {worst_core[0]:.1e} m, "
+    print(f"FK agreement over {n} random joint vectors: core vs DH {worst_core[0]:.1e} m, "
           f"{worst_core[1]:.1e} rad" + ("" if kdl_solver is None else
                                          f"; KDL chain vs DH {worst_kdl[0]:.1e} m, "
                                          f"{worst_kdl[1]:.1e} rad"))
 
 
-def bench_ik(rng: np.random.Generator, n_poses: int) -> None:
+def bench_ik(rng: np.random.Generator, n_poses: int, fk_checks: int = 1000) -> None:
     kin = panda_kinematics()
     tool = default_robot_config().tool
     restarts = default_robot_config().kinematics.ik_restarts
@@ -231,7 +247,7 @@ def bench_ik(rng: np.random.Generator, n_poses: int) -> None:
     except ImportError as error:
         print(f"PyKDL unavailable ({error}): apt-get install python3-pykdl")
         kdl_solvers = []
-    check_fk_agreement(kin, kdl_solvers[0] if kdl_solvers else None, tool, rng)
+    check_fk_agreement(kin, kdl_solvers[0] if kdl_solvers else None, tool, rng, fk_checks)
     print(f"== IK, TRAC-IK protocol: {n_poses} random reachable poses, seed = joint-limit "
           f"midpoint, {TIME_LIMIT * 1e3:g} ms per solve, success = independent FK within "
           f"{POSITION_TOLERANCE:g} m and {ORIENTATION_TOLERANCE:g} rad and the limits")
@@ -257,10 +273,9 @@ def bench_ik(rng: np.random.Generator, n_poses: int) -> None:
             ok, q = solver.solve(target, mid, TIME_LIMIT, clock)
             spent = (time.perf_counter() - t0, time.thread_time() - c0)
             tally.add(spent, ok, q, target, tool, lower, upper)
-    print(f"{'solver':<36} {'ok [%]':>7} {'claim[%]':>8} {'ok<=5cpu':>8} {'med[ms]':>8} "
-          f"{'p90[ms]':>8} {'max[ms]':>8} {'cpu med':>8} {'pos[um]':>7} {'rot[urad]':>7}")
-    for tally in [*core_tallies, *(run[2] for run in kdl_runs)]:
-        print(tally.row(n_poses))
+    print_table(["solver", "ok [%]", "claim [%]", "ok<=5cpu", "med [ms]", "p90 [ms]",
+                 "max [ms]", "cpu med", "pos [um]", "rot [urad]"],
+                [tally.row(n_poses) for tally in [*core_tallies, *(run[2] for run in kdl_runs)]])
     print("ok: verified by the independent FK; claim: the solver said it converged; ok<=5cpu:"
           " verified and within 5 ms of this thread's CPU time (what an unloaded machine"
           " would solve in the 5 ms budget); med/p90/max: wall clock [ms]; cpu med: CPU time"
@@ -272,14 +287,19 @@ def bench_ik(rng: np.random.Generator, n_poses: int) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--ik-poses", type=int, default=10_000, help="random poses for IK")
+    parser.add_argument("--ik-poses", type=int, default=None,
+                        help=f"random poses for IK (default 10000; {QUICK_IK_POSES} with --quick)")
     parser.add_argument("--seed", type=int, default=0, help="random seed")
     parser.add_argument("--skip-resampling", action="store_true", help="only the IK benchmark")
+    parser.add_argument("--quick", action="store_true",
+                        help=f"the same code path, {QUICK_IK_POSES} IK poses, {QUICK_FK_CHECKS} "
+                        "FK checks, shorter timing loops (a few seconds)")
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     if not args.skip_resampling:
-        bench_resampling(rng)
-    bench_ik(rng, args.ik_poses)
+        bench_resampling(rng, QUICK_MIN_TIME if args.quick else 0.2)
+    bench_ik(rng, args.ik_poses or (QUICK_IK_POSES if args.quick else 10_000),
+             QUICK_FK_CHECKS if args.quick else 1000)
 
 
 if __name__ == "__main__":

@@ -7,9 +7,9 @@ serialises it (as the arm channel does before publishing), tares (the mean of 0.
 wrenches), turns every wrench sample of the motion (1 kHz, the real sensor's rate) into
 tared contact force, times the waypoint passes from the joint states (1 kHz, the Panda's
 rate) and resamples to N_r. The same pure functions the node calls; no roscore needed.
-Target: total <= 1 % of the path duration.
+Target: total <= 1 % of the path duration. Prints a markdown table; --quick: 3 trials.
 
-    python bench/server_bench.py [--trials 20] [--rate 1000]
+    python bench/server_bench.py [--trials 20] [--rate 1000] [--quick]
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ WAYPOINTS = np.array([[0.45, 0.20, 0.10], [0.47, 0.15, 0.06], [0.50, 0.10, 0.05]
                       [0.52, 0.05, 0.07], [0.50, 0.00, 0.05], [0.53, -0.03, 0.04],
                       [0.55, -0.06, 0.06], [0.52, -0.10, 0.05], [0.55, -0.14, 0.03],
                       [0.56, -0.18, 0.03]])
+QUICK_TRIALS = 3  # trials with --quick
 
 
 def timed(fn, *args, **kwargs):
@@ -49,9 +50,13 @@ def timed(fn, *args, **kwargs):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--trials", type=int, default=20)
+    parser.add_argument("--trials", type=int, default=None,
+                        help=f"trials (default 20; {QUICK_TRIALS} with --quick)")
     parser.add_argument("--rate", type=float, default=1000.0, help="wrench rate [Hz]")
+    parser.add_argument("--quick", action="store_true",
+                        help=f"the same trial, {QUICK_TRIALS} times (a few seconds)")
     args = parser.parse_args()
+    args.trials = args.trials or (QUICK_TRIALS if args.quick else 20)
     config = default_robot_config().server
     kinematics = core.PandaKinematics(urdf_xml(), config.base_frame, config.tip_frame)
 
@@ -99,14 +104,15 @@ def main() -> None:
     print(f"path: {len(WAYPOINTS)} waypoints, {len(plan.times)} trajectory points, "
           f"speed {speed:.4f} m/s, duration {duration:.2f} s, {n_samples} wrench samples "
           f"at {args.rate:.0f} Hz; median of {args.trials} trials")
-    print(f"{'part':<10} {'time [ms]':>10} {'of duration':>12}")
+    print("| part | time [ms] | of duration |")
+    print("|---|---|---|")
     total = 0.0
     for name, times in rows.items():
         median = float(np.median(times))
         total += median
-        print(f"{name:<10} {1e3 * median:>10.3f} {100 * median / duration:>11.4f}%")
-    print(f"{'total':<10} {1e3 * total:>10.3f} {100 * total / duration:>11.4f}%   "
-          f"(target <= 1 %: {'met' if total / duration <= 0.01 else 'NOT met'})")
+        print(f"| {name} | {1e3 * median:.3f} | {100 * median / duration:.4f} % |")
+    print(f"| total | {1e3 * total:.3f} | {100 * total / duration:.4f} % |")
+    print(f"target <= 1 % of the duration: {'met' if total / duration <= 0.01 else 'NOT met'}")
 
 
 if __name__ == "__main__":

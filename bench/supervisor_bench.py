@@ -14,7 +14,9 @@ With ``--learning RUN_DIR...`` it instead summarises finished runs (e.g. the dem
 seeds): the initial path's score (trial 0), the learner's best mean score at the end
 (checkpoint), the reduction of |score| and its median over the runs (target ≥ 50 %).
 
-Run: python bench/supervisor_bench.py [--trials 240] [--run-dir runs/demo_spc1_...]
+The per-component times are printed as a markdown table. --quick: the same run with 24 trials.
+
+Run: python bench/supervisor_bench.py [--trials 240] [--run-dir runs/demo_spc1_...] [--quick]
      python bench/supervisor_bench.py --learning runs/seed0 runs/seed1 runs/seed2
 """
 
@@ -39,6 +41,7 @@ from harness_learning.tasks.path import load_task
 
 ROOT = FsPath(__file__).resolve().parents[1]
 WAITS = ("execute", "picture", "restore")  # laps spent waiting on other nodes
+QUICK_TRIALS = 24  # synthetic trials with --quick
 
 
 def newest_run(root: FsPath) -> FsPath | None:
@@ -155,7 +158,11 @@ def learning_summary(run_dirs: list[FsPath]) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--trials", type=int, default=240, help="synthetic trials (240: thesis)")
+    parser.add_argument("--trials", type=int, default=None,
+                        help=f"synthetic trials (default 240, the thesis'; {QUICK_TRIALS} with "
+                        "--quick)")
+    parser.add_argument("--quick", action="store_true",
+                        help=f"the same run with {QUICK_TRIALS} trials (a few seconds)")
     parser.add_argument("--learner", default="", help="learner kind ('': learner.yaml's)")
     parser.add_argument("--run-dir", type=FsPath, default=None,
                         help="run directory whose trial durations to compare with")
@@ -165,6 +172,7 @@ def main() -> None:
     if args.learning:
         learning_summary(args.learning)
         return
+    args.trials = args.trials or (QUICK_TRIALS if args.quick else 240)
 
     (ROOT / "runs").mkdir(exist_ok=True)
     with tempfile.TemporaryDirectory(dir=ROOT / "runs", prefix=".bench_") as tmp:
@@ -174,10 +182,11 @@ def main() -> None:
     own = sum(parts.values())
     print(f"supervisor own time per trial over {args.trials} synthetic spc1 trials "
           f"({wall:.1f} s in all):")
-    for k, v in parts.items():
-        print(f"  {k:8s} median {1e3 * np.median(v):7.2f} ms   max {1e3 * v.max():7.2f} ms")
-    print(f"  {'total':8s} median {1e3 * np.median(own):7.2f} ms   max {1e3 * own.max():7.2f} ms"
-          f"   (last 10 trials: {1e3 * own[-10:].mean():.2f} ms)")
+    print("| part | median [ms] | max [ms] | mean of the last 10 trials [ms] |")
+    print("|---|---|---|---|")
+    for k, v in [*parts.items(), ("total", own)]:
+        print(f"| {k} | {1e3 * np.median(v):.2f} | {1e3 * v.max():.2f} "
+              f"| {1e3 * v[-10:].mean():.2f} |")
 
     run_dir = args.run_dir or newest_run(ROOT)
     if run_dir is not None and (run_dir / "trials.jsonl").exists():

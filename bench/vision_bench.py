@@ -11,7 +11,9 @@ plus the numpy/OpenCV time ratio and a check that the masks agree (outside the f
 tolerance band of THRESHOLD_TOLERANCE grey levels). Targets: ≤ 5 ms at 640×480 and
 ≤ 25 ms at 1920×1080 per mask on the 2-core development machine.
 
-Run: python bench/vision_bench.py [--repeats 7]
+Prints a markdown table. --quick: the same measurements, best of 2 with shorter timing loops.
+
+Run: python bench/vision_bench.py [--repeats 7] [--quick]
 """
 
 from __future__ import annotations
@@ -31,6 +33,8 @@ from harness_learning.vision.clip_check import (
 
 SIZES = ((640, 480), (1920, 1080))  # [px] width × height
 TARGETS_MS = {(640, 480): 5.0, (1920, 1080): 25.0}
+QUICK_REPEATS = 2  # best of this many with --quick
+QUICK_MIN_TIME = 0.05  # [s] timing loop per measurement with --quick (else 0.3)
 
 
 def frames(width: int, height: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -73,24 +77,31 @@ def per_call(fn, repeats: int, min_time: float = 0.3) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=7, help="best of this many repeats")
+    parser.add_argument("--repeats", type=int, default=None,
+                        help=f"best of this many repeats (default 7; {QUICK_REPEATS} with --quick)")
+    parser.add_argument("--quick", action="store_true",
+                        help="the same measurements with shorter timing loops (a few seconds)")
     args = parser.parse_args()
-    print(f"OpenCV {cv2.__version__}, {cv2.getNumThreads()} threads; best of {args.repeats}")
-    print(f"{'size':>10} {'Binarizer.mask':>15} {'binarize':>10} {'numpy':>10} "
-          f"{'numpy/mask':>11} {'numpy/binarize':>15} {'target':>7} {'agree':>6}")
+    repeats = args.repeats or (QUICK_REPEATS if args.quick else 7)
+    min_time = QUICK_MIN_TIME if args.quick else 0.3
+    print(f"OpenCV {cv2.__version__}, {cv2.getNumThreads()} threads; best of {repeats}")
+    print("| size | Binarizer.mask | binarize | numpy | numpy/mask | numpy/binarize | target "
+          "| agree |")
+    print("|---|---|---|---|---|---|---|---|")
     for width, height in SIZES:
         static, dynamic = frames(width, height)
         binarizer = Binarizer(static)
         reference, blurred = binarize_numpy(static, dynamic)
         differ = binarizer.mask(dynamic) != reference
         agree = bool(np.all(np.abs(blurred[differ] - 15.0) <= THRESHOLD_TOLERANCE))
-        t_mask = per_call(lambda b=binarizer, d=dynamic: b.mask(d), args.repeats)
-        t_full = per_call(lambda s=static, d=dynamic: binarize(s, d), args.repeats)
-        t_numpy = per_call(lambda s=static, d=dynamic: binarize_numpy(s, d), 3, min_time=0.0)
+        t_mask = per_call(lambda b=binarizer, d=dynamic: b.mask(d), repeats, min_time)
+        t_full = per_call(lambda s=static, d=dynamic: binarize(s, d), repeats, min_time)
+        t_numpy = per_call(lambda s=static, d=dynamic: binarize_numpy(s, d), min(3, repeats),
+                           min_time=0.0)
         target = TARGETS_MS[(width, height)]
-        print(f"{width:>5}x{height:<4} {t_mask * 1e3:>12.2f} ms {t_full * 1e3:>7.2f} ms "
-              f"{t_numpy * 1e3:>7.1f} ms {t_numpy / t_mask:>10.1f}x {t_numpy / t_full:>14.1f}x "
-              f"{target:>4.0f} ms {'yes' if agree else 'NO':>6}")
+        print(f"| {width}x{height} | {t_mask * 1e3:.2f} ms | {t_full * 1e3:.2f} ms "
+              f"| {t_numpy * 1e3:.1f} ms | {t_numpy / t_mask:.1f}x | {t_numpy / t_full:.1f}x "
+              f"| {target:.0f} ms | {'yes' if agree else 'NO'} |")
 
 
 if __name__ == "__main__":
