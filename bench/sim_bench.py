@@ -13,11 +13,13 @@ Each sim_node row is run --repeat times (the least CPU time is shown) and holds 
 rest afterwards for one top-camera period (the picture the learning loop takes). Real-time
 factor = simulated s / wall s, and simulated s / CPU s of this process (higher is faster).
 
-    python bench/sim_bench.py [--task spc1] [--frames 10] [--repeat 2]
+    python bench/sim_bench.py [--task spc1] [--frames 10] [--repeat 2] [--quick]
     python bench/sim_bench.py --task all [--repeat 1]   # one row per task, all six
 
 --task all: for each of the six tasks, its initial path through the runner and through
 sim_node's loop; prints the CPU real-time factor of sim_node's loop per task.
+The tables are printed in markdown. --quick: the same rows, each sim_node row run once and
+QUICK_FRAMES renders timed per camera (about 10 s).
 """
 
 from __future__ import annotations
@@ -37,6 +39,16 @@ from harness_learning import core
 from harness_learning.ros.sim_node import Rates, SimNode
 from harness_learning.sim import World, load_board_config
 from harness_learning.sim.runner import PACKAGE_ROOT, TASK_ORDER, Runner, task_positions
+
+QUICK_FRAMES = 2  # renders timed per camera with --quick (each sim_node row runs once)
+
+
+def print_table(header: list[str], rows: list[list[str]]) -> None:
+    """A markdown table: header, separator, one line per row."""
+    print("| " + " | ".join(header) + " |")
+    print("|" + "|".join("---" for _ in header) + "|")
+    for r in rows:
+        print("| " + " | ".join(r) + " |")
 
 
 class Sink:
@@ -111,9 +123,8 @@ def all_tasks(repeat: int) -> None:
     world.render_top()  # the first frame builds the GL context
     print("real-time factor = simulated s / CPU s of this process (cpu) or / wall s (wall);")
     print("sim_node: its step loop with serialising publishers, top camera at rest, wrist off")
-    print(f"{'task':<6}{'ok':>4}{'sim s':>7}{'peak N':>8}{'runner cpu':>12}"
-          f"{'sim_node cpu':>14}{'wall':>7}{'+ rest cpu':>12}")
     top = "/top_camera/image_raw"
+    rows = []
     for name in TASK_ORDER:
         task = runner.task(name)
         runner.prepare(name)  # its start state built (earlier tasks, grasp) before timing
@@ -123,11 +134,13 @@ def all_tasks(repeat: int) -> None:
         tries = [run_as_node(runner, task, Rates(), {top}) for _ in range(repeat)]
         r = min(tries, key=lambda x: x["cpu total"])
         peak = result.raw_forces.max() if result.raw_forces.size else float("nan")
-        print(f"{name:<6}{'yes' if result.success else 'no':>4}{r['sim motion']:>7.2f}"
-              f"{peak:>8.1f}{result.duration / cpu_runner:>12.2f}"
-              f"{r['sim motion'] / r['cpu motion']:>14.2f}"
-              f"{r['sim motion'] / r['wall motion']:>7.2f}"
-              f"{r['sim total'] / r['cpu total']:>12.2f}")
+        rows.append([name, "yes" if result.success else "no", f"{r['sim motion']:.2f}",
+                     f"{peak:.1f}", f"{result.duration / cpu_runner:.2f}",
+                     f"{r['sim motion'] / r['cpu motion']:.2f}",
+                     f"{r['sim motion'] / r['wall motion']:.2f}",
+                     f"{r['sim total'] / r['cpu total']:.2f}"])
+    print_table(["task", "ok", "sim s", "peak N", "runner cpu", "sim_node cpu", "wall",
+                 "+ rest cpu"], rows)
     print(f"\nmachine load (1, 5, 15 min): {' '.join(f'{x:.2f}' for x in os.getloadavg())} "
           f"on {os.cpu_count()} cores")
 
@@ -135,9 +148,15 @@ def all_tasks(repeat: int) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default="spc1", help="a task, or 'all': one row per task")
-    parser.add_argument("--frames", type=int, default=10, help="renders timed per camera")
-    parser.add_argument("--repeat", type=int, default=2, help="runs per sim_node row (best)")
+    parser.add_argument("--frames", type=int, default=None,
+                        help=f"renders timed per camera (default 10; {QUICK_FRAMES} with --quick)")
+    parser.add_argument("--repeat", type=int, default=None,
+                        help="runs per sim_node row, the best shown (default 2; 1 with --quick)")
+    parser.add_argument("--quick", action="store_true",
+                        help="the same rows, each run once, fewer renders timed")
     args = parser.parse_args()
+    args.frames = args.frames or (QUICK_FRAMES if args.quick else 10)
+    args.repeat = args.repeat or (1 if args.quick else 2)
     if args.task == "all":
         all_tasks(args.repeat)
         return
@@ -176,21 +195,19 @@ def main() -> None:
     print()
     print("real-time factor = simulated s / wall s (wall) or / CPU s of this process (cpu: what")
     print("one undisturbed core would give); motion = the path, + rest = one picture after it")
-    print(f"{'':<42}{'wall':>8}{'cpu':>8}{'wall':>8}{'cpu':>8}")
-    print(f"{'':<42}{'motion':>8}{'motion':>8}{'+ rest':>8}{'+ rest':>8}")
-    print(f"  {'physics + sensor + contact force':<40}{sim_pure / wall_pure:>8.2f}"
-          f"{sim_pure / cpu_pure:>8.2f}")
-    for label, r in runs:
-        print(f"  {label:<40}{r['sim motion'] / r['wall motion']:>8.2f}"
-              f"{r['sim motion'] / r['cpu motion']:>8.2f}"
-              f"{r['sim total'] / r['wall total']:>8.2f}{r['sim total'] / r['cpu total']:>8.2f}")
+    print_table(["", "wall motion", "cpu motion", "wall + rest", "cpu + rest"],
+                [["physics + sensor + contact force", f"{sim_pure / wall_pure:.2f}",
+                  f"{sim_pure / cpu_pure:.2f}", "", ""]]
+                + [[label, f"{r['sim motion'] / r['wall motion']:.2f}",
+                    f"{r['sim motion'] / r['cpu motion']:.2f}",
+                    f"{r['sim total'] / r['wall total']:.2f}",
+                    f"{r['sim total'] / r['cpu total']:.2f}"] for label, r in runs])
     print()
     print("share of each sim_node row's wall time (motion + rest)")
     parts = [k for k in runs[0][1] if " " not in k or k in ("top camera", "wrist camera")]
-    print(f"  {'':<20}" + "".join(f"{'row ' + str(i + 1):>10}" for i in range(len(runs))))
-    for part in parts:
-        print(f"  {part:<20}" + "".join(f"{100 * r[part] / r['wall total']:>9.1f}%"
-                                        for _, r in runs))
+    print_table(["part", *(f"row {i + 1}" for i in range(len(runs)))],
+                [[part, *(f"{100 * r[part] / r['wall total']:.1f} %" for _, r in runs)]
+                 for part in parts])
 
     q = world.joint_positions
     n = 2000
@@ -201,12 +218,12 @@ def main() -> None:
     top_ms = mean_time(world.render_top, args.frames)
     wrist_ms = mean_time(world.render_wrist, args.frames)
     print()
-    print(f"{'per-call cost':<40}{'[ms]':>10}")
-    for name, seconds in (("world.step (physics + FK/mocap)", step), ("world.wrench", wrench),
-                          ("PandaKinematics.forward_link (FK alone)", fk),
-                          ("core.contact_force", force), ("render_top", top_ms),
-                          ("render_wrist", wrist_ms)):
-        print(f"  {name:<38}{seconds * 1e3:>10.3f}")
+    print_table(["per-call cost", "[ms]"],
+                [[name, f"{seconds * 1e3:.3f}"] for name, seconds in (
+                    ("world.step (physics + FK/mocap)", step), ("world.wrench", wrench),
+                    ("PandaKinematics.forward_link (FK alone)", fk),
+                    ("core.contact_force", force), ("render_top", top_ms),
+                    ("render_wrist", wrist_ms))])
     print(f"\nmachine load (1, 5, 15 min): {' '.join(f'{x:.2f}' for x in os.getloadavg())} "
           f"on {os.cpu_count()} cores")
 

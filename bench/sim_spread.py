@@ -6,10 +6,11 @@ uniformly random point of its box (seeded) are executed from the task's start st
 MuJoCo world (harness_learning.sim.Runner, no ROS). A path fails when the force limit stops it
 or its bundle is not in the task's clip afterwards (a second sub-path: or no longer in clip1).
 Prints per task the |score| range among the successful paths, their spread max/min and the
-failures; the board must give a spread >= 2 and at least one failure over 20 paths.
+failures (a markdown table, the failures' reasons after it); the board must give a spread >= 2
+and at least one failure over 20 paths. --quick: the same for spc1 with QUICK_PATHS paths.
 
     python bench/sim_spread.py [--tasks spc1,spc2] [--paths 20] [--seed 0] [--json out.json]
-                               [--robot robot.yaml]
+                               [--robot robot.yaml] [--quick]
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ from harness_learning.sim import World, load_board_config
 from harness_learning.sim.runner import PACKAGE_ROOT, TASK_ORDER, Runner
 
 SCORE = "peak_mean_variance"
+QUICK_TASKS = ("spc1",)  # --quick's tasks
+QUICK_PATHS = 3  # --quick's paths per task
 
 
 def random_path(task: Any, rng: np.random.Generator) -> Any:
@@ -68,25 +71,36 @@ def spread(runner: Runner, name: str, n_paths: int, seed: int) -> dict[str, Any]
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tasks", default=",".join(TASK_ORDER))
-    parser.add_argument("--paths", type=int, default=20)
+    parser.add_argument("--tasks", default=None,
+                        help=f"comma-separated (default all six; {','.join(QUICK_TASKS)} with "
+                        "--quick)")
+    parser.add_argument("--paths", type=int, default=None,
+                        help=f"random paths per task (default 20; {QUICK_PATHS} with --quick)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", default="")
     parser.add_argument("--robot", default="", help="robot.yaml (default: the package's)")
+    parser.add_argument("--quick", action="store_true",
+                        help=f"{QUICK_PATHS} paths of {','.join(QUICK_TASKS)} (a few seconds)")
     args = parser.parse_args()
+    tasks = (args.tasks.split(",") if args.tasks
+             else list(QUICK_TASKS if args.quick else TASK_ORDER))
+    n_paths = args.paths or (QUICK_PATHS if args.quick else 20)
     robot = load_robot_config(args.robot) if args.robot else None
     runner = Runner(World(load_board_config(PACKAGE_ROOT / "config" / "board.yaml"),
                           robot=robot, noise=False))
     out = {}
-    for name in args.tasks.split(","):
+    print("| task | paths | ok | failed | min abs score | max abs score | spread | CPU s |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name in tasks:
         t0 = time.process_time()
-        out[name] = r = spread(runner, name, args.paths, args.seed)
-        print(f"{name}: {r['successful']} ok, {r['failed']} failed; |score| "
-              f"{r['abs_score_min']:.1f} .. {r['abs_score_max']:.1f}, spread "
-              f"{r['spread']:.1f}x ({time.process_time() - t0:.0f} s CPU)", flush=True)
+        out[name] = r = spread(runner, name, n_paths, args.seed)
+        print(f"| {name} | {n_paths} | {r['successful']} | {r['failed']} "
+              f"| {r['abs_score_min']:.1f} | {r['abs_score_max']:.1f} | {r['spread']:.1f}x "
+              f"| {time.process_time() - t0:.0f} |", flush=True)
+    for name, r in out.items():
         for t in r["trials"]:
             if not t["success"]:
-                print(f"    failed: {t['why']}")
+                print(f"{name} failed: {t['why']}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=1)
