@@ -23,26 +23,31 @@ warm: the sim-to-real stand-in. For each seed S: learn_offline on the nominal bo
 (``--sim-budget`` trials, learner seed S + ``--sim-seed-offset``: the simulation's draws are
 not the perturbed runs'), then on the perturbed board (pad friction, bundle stiffness, board
 friction each +30 %: offline.board_overrides.PERTURBED_BOARD) cold (the task's initial path)
-and warm (``--warm-start`` the nominal run, ``--warm-start-factor``), ``--budget`` trials
-each. Reduction after k trials: 1 − |S_best(k)|/|S_0|, S_best(k) the best successful trial's
-score in the first k, S_0 the mean score of the task's initial path on the perturbed board
-over its successful runs of INITIAL_RUNS (noise seeds apart from the runs'): the same S_0 for
-the cold and the warm run. Measured besides with the same INITIAL_RUNS noise seeds: the initial
-path on the nominal board (S_0 of the nominal runs) and each nominal run's warm path (its
-best) on the perturbed board, before any learning there (what the warm start brings). A run
-directory that already holds its budget is not run again, one with fewer trials is resumed
-(``--out``). Printed per seed: the nominal run's reduction on its board, its warm path's on
-the perturbed board, the cold run's first trial and final reduction, the warm run's first
-trial (and whether it is the warm path) and its reduction after the trials it ran (a
-generation at a time until it reached the cold run's final reduction; its whole budget with
-``--full``: resumed runs make the same trials), the number of trials the warm run needs to
-reach the cold run's final reduction; the median over seeds of their ratio to the cold run's
-trials (the issue's target: ≤ 1/3).
+and warm (``--warm-start`` the nominal run, ``--warm-start-factor``), ``--budget`` trials each.
+Reduction after k trials: 1 − |S_best(k)|/|S_0|, S_best(k) the best successful trial's score in
+the first k, S_0 the mean score of the task's initial path on the perturbed board over its
+successful runs of ``--initial-runs`` (default INITIAL_RUNS; noise seeds apart from the runs'):
+the same S_0 for the cold and the warm run. Measured besides with the same noise seeds: the
+initial path on the nominal board (S_0 of the nominal runs) and each nominal run's warm path
+(its best) on the perturbed board, before any learning there (what the warm start brings). A
+run directory that already holds its budget is not run again, one with fewer trials is resumed
+(``--out``). Printed per seed: the nominal run's reduction on its board, its warm path's on the
+perturbed board, the cold run's first trial and final reduction, the warm run's first trial
+(and whether it is the warm path) and its reduction after the trials it ran (a generation at a
+time until it reached the cold run's final reduction; its whole budget with ``--full``: resumed
+runs make the same trials), the number of trials the warm run needs to reach the cold run's
+final reduction; the median over seeds of their ratio to the cold run's trials (the issue's
+target: ≤ 1/3).
 
     python bench/offline_bench.py speed [--task spc1] [--generations 4] [--population 8] [--elite 4]
-        [--ceiling-units 4]
+        [--ceiling-units 4] [--quick]
     python bench/offline_bench.py warm [--seeds 0 1 2] [--sim-budget 24] [--budget 24]
-        [--workers 2] [--learner ga] [--warm-start-factor 1.0] [--json offline_warm.json]
+        [--workers 2] [--learner ga] [--warm-start-factor 1.0] [--json offline_warm.json] [--quick]
+    python bench/offline_bench.py [--quick]   # speed, then warm
+
+The main results are printed as markdown tables. --quick: the same code path with a small
+sample (speed: QUICK_SPEED, the ceiling's units a tenth of their size; warm: QUICK_WARM, its run
+directories and JSON in a temporary directory removed at the end).
 """
 
 from __future__ import annotations
@@ -80,6 +85,19 @@ WORKER_LAPS = ("execute", "picture", "restore")  # world_trial's laps, in the wo
 # 0.32-0.49 CPU s): shorter ones let the VM's drift decide their ratio (0.31 seen).
 CEILING_LOOP = 16_000_000  # iterations of the pure-Python unit of the ceiling (0.6-0.9 CPU s here)
 CEILING_SIM_SECONDS = 5.0  # [s] simulated per MuJoCo unit of the ceiling (~1 CPU s here)
+#: --quick's settings of each measurement (its other arguments keep their defaults)
+QUICK_SPEED = {"generations": 1, "population": 2, "elite": 1, "ceiling_units": 2,
+               "ceiling_scale": 0.1}
+QUICK_WARM = {"seeds": [0], "sim_budget": 2, "budget": 2, "population": 2, "elite": 1,
+              "workers": 1, "initial_runs": 1}
+
+
+def print_table(header: list[str], rows: list[list[str]]) -> None:
+    """A markdown table: header, separator, one line per row."""
+    print("| " + " | ".join(header) + " |")
+    print("|" + "|".join("---" for _ in header) + "|")
+    for r in rows:
+        print("| " + " | ".join(r) + " |")
 
 
 def _load() -> float:
@@ -176,22 +194,26 @@ def setup_ceiling(spec: WorldSpec) -> None:
     _CEILING["world"] = world
 
 
-def ceiling_unit(kind: str) -> float:
-    """One unit of the ceiling's fixed work in this worker; its CPU time [s]."""
+def ceiling_unit(job: tuple[str, float]) -> float:
+    """One unit of the ceiling's fixed work (kind, scale: a share of its full size) in this
+    worker; its CPU time [s]."""
+    kind, scale = job
     cpu0 = time.process_time()
     if kind == "python":
         x = 0
-        for i in range(CEILING_LOOP):
+        for i in range(round(scale * CEILING_LOOP)):
             x += i * i
     else:
         world = _CEILING["world"]
-        world.step(world.joint_positions, n=max(1, round(CEILING_SIM_SECONDS / world.dt)))
+        world.step(world.joint_positions,
+                   n=max(1, round(scale * CEILING_SIM_SECONDS / world.dt)))
     return time.process_time() - cpu0
 
 
-def ceiling(task: str, units: int) -> dict[str, Any]:
-    """The machine's parallel ceiling: `units` units of each kind by 1 worker, then by 2 at
-    once; wall [s], CPU [s] per unit and the ratio of the walls (2 / 1)."""
+def ceiling(task: str, units: int, scale: float = 1.0) -> dict[str, Any]:
+    """The machine's parallel ceiling: `units` units of each kind (`scale` of their full size)
+    by 1 worker, then by 2 at once; wall [s], CPU [s] per unit and the ratio of the walls
+    (2 / 1)."""
     out: dict[str, Any] = {}
     pools = {w: WorkerPool(w, setup_ceiling, (_spec(task),)) for w in (1, 2)}
     try:
@@ -201,7 +223,7 @@ def ceiling(task: str, units: int) -> dict[str, Any]:
             row: dict[str, Any] = {}
             for w, pool in pools.items():
                 t0 = time.perf_counter()
-                cpu = pool.map(ceiling_unit, [kind] * units)
+                cpu = pool.map(ceiling_unit, [(kind, scale)] * units)
                 row[w] = {"wall": time.perf_counter() - t0, "cpu_per_unit": float(np.mean(cpu))}
             row["ratio"] = row[2]["wall"] / row[1]["wall"]
             out[kind] = row
@@ -211,33 +233,37 @@ def ceiling(task: str, units: int) -> dict[str, Any]:
     return out
 
 
-CEILING_NAMES = {"python": f"pure-Python loop ({CEILING_LOOP:.2g} iterations)",
-                 "mujoco": f"MuJoCo world ({CEILING_SIM_SECONDS:g} s simulated, start state)"}
+def ceiling_name(kind: str, scale: float) -> str:
+    """What one unit of the ceiling's `kind` of work is, at `scale` of its full size."""
+    if kind == "python":
+        return f"pure-Python loop ({round(scale * CEILING_LOOP):.2g} iterations)"
+    return f"MuJoCo world ({scale * CEILING_SIM_SECONDS:g} s simulated, start state)"
 
 
-def _print_ceiling(when: str, c: dict[str, Any], units: int) -> None:
+def _print_ceiling(when: str, c: dict[str, Any], units: int, scale: float) -> None:
     print(f"machine's parallel ceiling {when} ({units} units, 1 process vs 2 at once):")
     for kind, row in c.items():
-        print(f"  {CEILING_NAMES[kind]:48s} 1: {row[1]['wall']:5.1f} s "
+        print(f"  {ceiling_name(kind, scale):48s} 1: {row[1]['wall']:5.1f} s "
               f"({row[1]['cpu_per_unit']:.2f} CPU s/unit), 2: {row[2]['wall']:5.1f} s "
               f"({row[2]['cpu_per_unit']:.2f} CPU s/unit), ratio {row['ratio']:.2f}")
 
 
 def speed(args: argparse.Namespace) -> None:
-    before = ceiling(args.task, args.ceiling_units)
+    before = ceiling(args.task, args.ceiling_units, args.ceiling_scale)
     runs = interleaved_generations(args.task, args.generations, args.population, args.seed,
                                    args.learner, args.elite)
-    after = ceiling(args.task, args.ceiling_units)
+    after = ceiling(args.task, args.ceiling_units, args.ceiling_scale)
     one, two = runs
     print(f"task {args.task}, {args.generations} generations of {args.population} candidates, "
           f"seed {args.seed}, {os.cpu_count()} CPUs")
-    print(f"{'gen':>3} {'1 worker [s]':>13} {'2 workers [s]':>14} {'ratio':>6}")
-    for g, (a, b) in enumerate(zip(one["generation_seconds"], two["generation_seconds"],
-                                   strict=True)):
-        print(f"{g:3d} {a:13.1f} {b:14.1f} {b / a:6.2f}")
+    rows = [[str(g), f"{a:.1f}", f"{b:.1f}", f"{b / a:.2f}"]
+            for g, (a, b) in enumerate(zip(one["generation_seconds"], two["generation_seconds"],
+                                           strict=True))]
     total = sum(two["generation_seconds"]) / sum(one["generation_seconds"])
-    print(f"all {sum(one['generation_seconds']):13.1f} {sum(two['generation_seconds']):14.1f} "
-          f"{total:6.2f}  (target <= 0.60)")
+    rows.append(["all", f"{sum(one['generation_seconds']):.1f}",
+                 f"{sum(two['generation_seconds']):.1f}", f"{total:.2f}"])
+    print_table(["generation", "1 worker [s]", "2 workers [s]", "ratio"], rows)
+    print("target: ratio of all generations <= 0.60")
     for run in runs:
         print(f"load average (1 min) during the {run['workers']}-worker run: "
               + " ".join(f"{x:.1f}" for x in run["load"]))
@@ -247,8 +273,8 @@ def speed(args: argparse.Namespace) -> None:
               f"workers, {run['cpu_seconds'] / wall:.2f} cores used on average, workers in "
               f"trials {100 * run['busy_share']:.0f} % of the wall time")
     print("same trials with 1 and 2 workers:", one["trials"] == two["trials"])
-    _print_ceiling("before", before, args.ceiling_units)
-    _print_ceiling("after", after, args.ceiling_units)
+    _print_ceiling("before", before, args.ceiling_units, args.ceiling_scale)
+    _print_ceiling("after", after, args.ceiling_units, args.ceiling_scale)
     for kind in ("python", "mujoco"):
         best = min(before[kind]["ratio"], after[kind]["ratio"])
         print(f"pool ratio {total:.2f} / {kind} ceiling {best:.2f} (the better of before and "
@@ -274,23 +300,23 @@ INITIAL_NOISE = 90_000_000  # their noise seeds start here (the runs' trials: se
 
 
 def path_scores(task: str, paths: list[Path], overrides: tuple[str, ...], workers: int,
-                cache: FsPath | None = None) -> list[list[TrialResult]]:
-    """INITIAL_RUNS trials of each path on the board with `overrides` (the same noise seeds
-    for every path); `cache`: a JSON file of earlier measurements, reused for the same
-    task, board, path and noise seeds, and extended."""
+                cache: FsPath | None = None, runs: int = INITIAL_RUNS) -> list[list[TrialResult]]:
+    """`runs` trials of each path on the board with `overrides` (the same noise seeds for
+    every path); `cache`: a JSON file of earlier measurements, reused for the same task,
+    board, path and noise seeds, and extended."""
     def key(entry: dict[str, Any]) -> str:
         return json.dumps({k: entry[k] for k in ("task", "overrides", "runs", "noise", "path")},
                           sort_keys=True)
 
     def new(path: Path) -> dict[str, Any]:
-        return {"task": task, "overrides": list(overrides), "runs": INITIAL_RUNS,
+        return {"task": task, "overrides": list(overrides), "runs": runs,
                 "noise": INITIAL_NOISE, "path": path.to_dict()}
 
     known = json.loads(cache.read_text()) if cache and cache.exists() else []
     found = {key(e): e for e in known}
     missing = [p for p in paths if key(new(p)) not in found]
     if missing:
-        for p, results in zip(missing, _measure(task, missing, overrides, workers),
+        for p, results in zip(missing, _measure(task, missing, overrides, workers, runs),
                               strict=True):
             entry = {**new(p), "results": [r.to_dict(with_penalties=True) for r in results]}
             found[key(entry)] = entry
@@ -301,16 +327,16 @@ def path_scores(task: str, paths: list[Path], overrides: tuple[str, ...], worker
 
 
 def _measure(task: str, paths: list[Path], overrides: tuple[str, ...],
-             workers: int) -> list[list[TrialResult]]:
+             workers: int, runs: int) -> list[list[TrialResult]]:
     spec = _spec(task, overrides)
     jobs = [TrialJob(spec, p.positions, INITIAL_NOISE + k) for p in paths
-            for k in range(INITIAL_RUNS)]
+            for k in range(runs)]
     with WorkerPool(workers, setup_worker, (spec,)) as pool:
         outcomes = pool.map(world_trial, jobs)
     kind = load_learner_config(CONFIG / "learner.yaml").score_kind
     results = [trial_result(p, o, kind) for p, o in
-               zip([p for p in paths for _ in range(INITIAL_RUNS)], outcomes, strict=True)]
-    return [results[i * INITIAL_RUNS:(i + 1) * INITIAL_RUNS] for i in range(len(paths))]
+               zip([p for p in paths for _ in range(runs)], outcomes, strict=True)]
+    return [results[i * runs:(i + 1) * runs] for i in range(len(paths))]
 
 
 def _mean_abs(results: list[TrialResult]) -> float | None:
@@ -344,11 +370,24 @@ def _pct(x: float | None) -> str:
 
 
 def warm(args: argparse.Namespace) -> None:
-    out = FsPath(args.out or tempfile.mkdtemp(prefix="offline_warm_"))
+    if args.quick:  # nothing left behind: run directories and JSON in a removed directory
+        with tempfile.TemporaryDirectory(prefix="offline_warm_quick_") as tmp:
+            warm_runs(args, FsPath(tmp), FsPath(tmp) / "offline_warm.json")
+    else:
+        warm_runs(args, FsPath(args.out or tempfile.mkdtemp(prefix="offline_warm_")),
+                  FsPath(args.json))
+
+
+def warm_runs(args: argparse.Namespace, out: FsPath, json_file: FsPath) -> None:
+    """The warm-against-cold measurement (module docstring); run directories under `out`,
+    every measurement written to `json_file`."""
     out.mkdir(parents=True, exist_ok=True)
     common = ["--task", args.task, "--workers", str(args.workers), "--no-report"]
     if args.learner:
         common += ["--learner", args.learner]
+    for flag, value in (("--population", args.population), ("--elite", args.elite)):
+        if value:
+            common += [flag, str(value)]
     perturbed = [x for o in PERTURBED_BOARD for x in ("--board-override", o)]
     task = load_task(CONFIG / "tasks" / f"{args.task}.yaml")
     dirs = {seed: {n: out / f"seed{seed}_{n}" for n in ("nominal", "cold", "warm")}
@@ -359,9 +398,10 @@ def warm(args: argparse.Namespace) -> None:
     warms = {seed: load_warm_start(dirs[seed]["nominal"], task, args.warm_start_factor)
              for seed in args.seeds}
     cache = out / "path_scores.json"
-    nominal_initial = path_scores(args.task, [task.initial_path], (), args.workers, cache)[0]
+    nominal_initial = path_scores(args.task, [task.initial_path], (), args.workers, cache,
+                                  args.initial_runs)[0]
     measured = path_scores(args.task, [task.initial_path, *(w.path for w in warms.values())],
-                           PERTURBED_BOARD, args.workers, cache)
+                           PERTURBED_BOARD, args.workers, cache, args.initial_runs)
     initial, transferred = measured[0], dict(zip(args.seeds, measured[1:], strict=True))
     print("initial path on the nominal board: " + _show(nominal_initial))
     print("initial path on the perturbed board (S_0): " + _show(initial))
@@ -369,7 +409,8 @@ def warm(args: argparse.Namespace) -> None:
         print(f"seed {seed}: {warms[seed].describe()}; on the perturbed board: "
               + _show(transferred[seed]))
     rows = []
-    config = load_learner_config(CONFIG / "learner.yaml", kind=args.learner or None)
+    config = load_learner_config(CONFIG / "learner.yaml", kind=args.learner or None,
+                                 population=args.population or None, elite=args.elite or None)
     step = config.batch if config.kind == "bo" else config.population  # trials a generation
     if args.full:
         step = args.budget
@@ -409,37 +450,37 @@ def warm(args: argparse.Namespace) -> None:
           f"{learner}, nominal run {args.sim_budget} trials, perturbed runs {args.budget} "
           f"trials each, warm start factor {args.warm_start_factor:g}; reductions against "
           f"the initial path's |S_0| on each board (the same S_0 for cold and warm)")
-    print(f"{'seed':>4} {'nominal':>8} {'warm path':>9} {'cold 1st':>9} {'cold final':>10} "
-          f"{'warm 1st':>9} {'warm last':>14} {'warm trials to cold final':>26}")
-    ratios = []
+    ratios, table = [], []
     for r in rows:
         if "why" in r:
-            print(f"{r['seed']:4d} {r['why']}")
+            table.append([str(r["seed"]), r["why"], *[""] * 6])
             continue
         k = r["warm_trials_to_cold_final"]
         ratios.append(k / r["cold_trials"] if k else np.inf)
         first = _pct(r["warm_first"]) + ("" if r["warm_first_is_warm_path"] else "*")
         needed = "not reached" if k is None else f"{k} of {r['cold_trials']}"
-        print(f"{r['seed']:4d} {_pct(r['nominal_final']):>8} "
-              f"{_pct(r['warm_path_on_perturbed']):>9} {_pct(r['cold_first']):>9} "
-              f"{_pct(r['cold_final']):>10} {first:>9} "
-              f"{_pct(r['warm_final']) + ' @' + str(r['warm_trials_run']):>14} "
-              f"{needed:>26}")
+        table.append([str(r["seed"]), _pct(r["nominal_final"]),
+                      _pct(r["warm_path_on_perturbed"]), _pct(r["cold_first"]),
+                      _pct(r["cold_final"]), first,
+                      f"{_pct(r['warm_final'])} @{r['warm_trials_run']}", needed])
+    print_table(["seed", "nominal", "warm path", "cold 1st", "cold final", "warm 1st",
+                 "warm last", "warm trials to cold final"], table)
     print("nominal: the nominal run's best on its board; warm path: that path on the perturbed "
-          f"board before learning (mean of {INITIAL_RUNS}); * the warm run's first trial is not "
-          "the warm path; warm last @k: after the k trials run (without --full the warm run "
+          f"board before learning (mean of {args.initial_runs}); * the warm run's first trial is "
+          "not the warm path; warm last @k: after the k trials run (without --full the warm run "
           "stops at the end of the generation that reached the cold run's final reduction)")
     if ratios:
         print(f"median warm trials / cold trials: {float(np.median(ratios)):.2f} "
               f"(target <= 0.33); load average at the end {os.getloadavg()[0]:.1f}")
-    FsPath(args.json).write_text(json.dumps({"args": vars(args), "runs_dir": str(out),
-                                             "load_end": os.getloadavg(), "rows": rows},
-                                            indent=1, default=str))
-    print(f"run directories in {out}; wrote {args.json}")
+    json_file.write_text(json.dumps({"args": vars(args), "runs_dir": str(out),
+                                     "load_end": os.getloadavg(), "rows": rows},
+                                    indent=1, default=str))
+    print(f"run directories in {out}; wrote {json_file}")
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 epilog="without a measurement: speed, then warm")
     sub = ap.add_subparsers(dest="what", required=True)
     sp = sub.add_parser("speed")
     sp.add_argument("--task", default="spc1")
@@ -453,6 +494,8 @@ def main() -> None:
                     "the README's row measured; '': learner.yaml's)")
     sp.add_argument("--ceiling-units", type=int, default=4,
                     help="units of fixed work of each kind for the machine's ceiling")
+    sp.add_argument("--ceiling-scale", type=float, default=1.0,
+                    help="size of a ceiling unit, a share of its full size")
     sp.add_argument("--json", default="", help="write the measurements to this file")
     wp = sub.add_parser("warm")
     wp.add_argument("--task", default="spc1")
@@ -463,6 +506,10 @@ def main() -> None:
     wp.add_argument("--learner", default="ga",
                     help="learner kind (default ga, what the README's row measured; '': "
                     "learner.yaml's)")
+    wp.add_argument("--population", type=int, default=0,
+                    help="candidates per generation of every run; 0: learner.yaml's")
+    wp.add_argument("--elite", type=int, default=0,
+                    help="GA paths kept per generation; 0: learner.yaml's")
     wp.add_argument("--warm-start-factor", type=float, default=1.0)
     wp.add_argument("--sim-seed-offset", type=int, default=100,
                     help="the nominal run of seed S learns with seed S + this (not the "
@@ -472,8 +519,25 @@ def main() -> None:
                     "(default: a generation at a time until it reaches the cold run's final)")
     wp.add_argument("--out", default="", help="directory of the run directories (default: a "
                     "new temporary one)")
+    wp.add_argument("--initial-runs", type=int, default=INITIAL_RUNS,
+                    help="runs of the initial and the warm paths outside the learning runs")
     wp.add_argument("--json", default="offline_warm.json")
-    args = ap.parse_args()
+    for p, quick in ((sp, QUICK_SPEED), (wp, QUICK_WARM)):
+        p.add_argument("--quick", action="store_true",
+                       help="a small sample: " + ", ".join(f"--{k.replace('_', '-')} {v}"
+                                                           for k, v in quick.items()))
+    argv = sys.argv[1:] if argv is None else argv
+    if "--quick" in argv:  # its settings become the defaults: an explicit argument still wins
+        sp.set_defaults(**QUICK_SPEED)
+        wp.set_defaults(**QUICK_WARM)
+    if not {"speed", "warm", "-h", "--help"} & set(argv):  # both measurements
+        for what in ("speed", "warm"):
+            run(ap.parse_args([what, *argv]))
+    else:
+        run(ap.parse_args(argv))
+
+
+def run(args: argparse.Namespace) -> None:
     speed(args) if args.what == "speed" else warm(args)
 
 
