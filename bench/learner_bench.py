@@ -49,6 +49,12 @@ ga and bo; then the perturbed initial paths; then the other learners; then furth
         [--json learner_bench.json] [--plot learner_bench.png] [--set bo.budget=32 ...]
         [--resume [--accept-code-change] [--replace bo ...]]
     python bench/learner_bench.py --summarise learner_bench.json   # table + plot of a (partial) run
+    python bench/learner_bench.py --quick   # the same protocol on a small sample (QUICK)
+
+``--quick``: the code path above on QUICK's sample (one task, own initial path, one seed, ga
+and bo with small generations, a QUICK budget and one checkpoint at its end), its JSON and plot
+in a temporary directory removed at the end: it reads and writes nothing else (bench/results/
+is not touched) and starts a new file (no --resume), so it runs whatever the code.
 """
 
 from __future__ import annotations
@@ -64,6 +70,7 @@ import os
 import platform
 import re
 import subprocess
+import tempfile
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path as FsPath
@@ -106,6 +113,10 @@ PERTURB_TRIES = 20  # perturbed paths drawn at most until one inserts
 EVAL_NOISE = 10_000_000  # noise seeds of the evaluation re-runs start here
 NO_SATURATION = 10**6  # saturation_generations of every run: learners stop on their budget
 INITIALS = ("own", "perturbed")
+#: --quick's sample: what it sets unless given on the command line ("set": --set's items)
+QUICK: dict[str, Any] = {"tasks": ["spc1"], "seeds": [0], "initial": ["own"],
+                         "learners": ["ga", "bo"], "budget": 2, "checkpoints": [2],
+                         "set": ["ga.population=2", "ga.elite=1", "bo.batch=2"]}
 PRIORITY_LEARNERS = ("ga", "bo")  # run first: the thesis' method and the candidate default
 PRIORITY_SEEDS = 5  # the first this many seeds (of --seeds) run before any further one
 
@@ -231,7 +242,7 @@ def learn(job: dict[str, Any]) -> dict[str, Any]:
             own += time.perf_counter() - t
             best = learner.result
             curve.append(abs(best.mean_score) / s0 if best else 1.0)
-            if learner.trials in CHECKPOINTS and stop_after is None:
+            if learner.trials in job.get("checkpoints", CHECKPOINTS) and stop_after is None:
                 checkpoints[str(learner.trials)] = _checkpoint(job, best, s0)
             t = time.perf_counter()
     return {key: job[key] for key in (*KEY_FIELDS, "config", "code")} | {
@@ -501,9 +512,10 @@ def labels(runs: Sequence[Mapping[str, Any]]) -> list[str]:
     return out
 
 
-def summarise(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def summarise(runs: list[dict[str, Any]],
+              checkpoints: Sequence[int] = CHECKPOINTS) -> list[dict[str, Any]]:
     """One row per (task, initial, learner variant): medians over its seeds (``seeds``: how
-    many, ``seed_list``: which)."""
+    many, ``seed_list``: which), the reductions at `checkpoints` [trials]."""
     rows = []
     names = labels(runs)
     groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
@@ -515,7 +527,7 @@ def summarise(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
                                "seed_list": sorted(int(r["seed"]) for r in group),
                                "budget": int(group[0]["budget"]),
                                "settings": group[0]["settings"]}
-        for c in CHECKPOINTS:
+        for c in checkpoints:
             values = [r["checkpoints"][str(c)]["reduction"] for r in group
                       if str(c) in r["checkpoints"]]
             row[f"reduction_{c}"] = _median(values) if values else "n/a"
@@ -527,17 +539,18 @@ def summarise(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
-def print_table(rows: list[dict[str, Any]]) -> None:
+def print_table(rows: list[dict[str, Any]], checkpoints: Sequence[int] = CHECKPOINTS) -> None:
+    """The summary rows as an aligned table: a header, a rule, a line per row."""
     def cell(v: Any) -> str:
         return v if isinstance(v, str) else "fail" if v is None else f"{100 * v:6.1f} %"
     head = (f"{'task':6} {'initial':9} {'learner':8} {'seeds':>5} "
-            + " ".join(f"{'red@' + str(c):>9}" for c in CHECKPOINTS)
+            + " ".join(f"{'red@' + str(c):>9}" for c in checkpoints)
             + f" {'failed':>7} {'s/trial':>8} {'learner s':>9}")
     print(head)
     print("-" * len(head))
     for r in rows:
         print(f"{r['task']:6} {r['initial']:9} {r['learner']:8} {r['seeds']:5d} "
-              + " ".join(f"{cell(r[f'reduction_{c}']):>9}" for c in CHECKPOINTS)
+              + " ".join(f"{cell(r[f'reduction_{c}']):>9}" for c in checkpoints)
               + f" {100 * r['failed_share']:6.1f}% {r['wall_per_trial']:8.2f} "
               f"{r['learner_per_trial']:9.3f}")
     variants = {r["learner"]: r for r in rows if "#" in r["learner"]}
@@ -642,8 +655,17 @@ def main() -> None:
                     help="only print the table and plot the curves of an earlier (partial) run")
     ap.add_argument("--set", nargs="*", default=[], metavar="LEARNER.KEY=VALUE",
                     help="change a learner's setting, e.g. bo.budget=32")
-    ap.add_argument("--json", default="learner_bench.json")
-    ap.add_argument("--plot", default="learner_bench.png")
+    ap.add_argument("--json", default=None,
+                    help="the results file (default learner_bench.json; with --quick: in a "
+                    "temporary directory)")
+    ap.add_argument("--plot", default=None,
+                    help="the curves (default learner_bench.png; with --quick: in a temporary "
+                    "directory)")
+    ap.add_argument("--quick", action="store_true",
+                    help="the same protocol on a small sample: " + ", ".join(
+                        f"--{k} {' '.join(map(str, v)) if isinstance(v, list) else v}"
+                        for k, v in QUICK.items()) + "; nothing written outside a removed "
+                    "temporary directory")
     ap.add_argument("--resume", action="store_true",
                     help="continue the --json file (made with the same code): keep its runs and "
                          "initial paths, run only the missing ones")
@@ -661,11 +683,38 @@ def main() -> None:
     if args.replace and not args.resume:
         raise SystemExit("--replace needs --resume: it changes an existing --json file")
     if args.summarise:
-        runs = json.loads(FsPath(args.summarise).read_text())["runs"]
-        print_table(summarise(runs))
-        plot(runs, args.plot)
-        print(f"{len(runs)} runs of {args.summarise}; wrote {args.plot}")
+        stored = json.loads(FsPath(args.summarise).read_text())
+        runs = stored["runs"]
+        print_table(summarise(runs, _checkpoints(stored)), _checkpoints(stored))
+        plot(runs, args.plot or "learner_bench.png")
+        print(f"{len(runs)} runs of {args.summarise}; wrote {args.plot or 'learner_bench.png'}")
         return
+    if not args.quick:
+        run_protocol(args, args.json or "learner_bench.json", args.plot or "learner_bench.png",
+                     CHECKPOINTS)
+        return
+    if args.resume:
+        raise SystemExit("--quick starts a new file in a temporary directory: no --resume")
+    for key, value in QUICK.items():
+        if key != "checkpoints" and getattr(args, key) == ap.get_default(key):
+            setattr(args, key, value)
+    with tempfile.TemporaryDirectory(prefix="learner_bench_quick_") as tmp:
+        run_protocol(args, args.json or f"{tmp}/learner_bench.json",
+                     args.plot or f"{tmp}/learner_bench.png", QUICK["checkpoints"])
+
+
+def _checkpoints(stored: Mapping[str, Any]) -> list[int]:
+    """The checkpoints [trials] a stored file's protocol names (CHECKPOINTS if none)."""
+    return list(stored.get("protocol", {}).get("checkpoints", CHECKPOINTS))
+
+
+def run_protocol(args: argparse.Namespace, json_file: str, plot_file: str,
+                 checkpoints: Sequence[int]) -> None:
+    """The protocol's runs (module docstring) of the parsed arguments, stored in `json_file`
+    (continued with --resume), the curves plotted to `plot_file`, the best paths re-run at
+    `checkpoints` [trials]."""
+    args.json, args.plot = json_file, plot_file
+    protocol = {**PROTOCOL, "checkpoints": list(checkpoints)}
     base = load_learner_config(PACKAGE_ROOT / "config" / "learner.yaml").to_dict()
     for item in args.set:
         name, _, value = item.partition("=")
@@ -686,7 +735,7 @@ def main() -> None:
                "started": time.time(), "runs_before": len(runs), "code": code["hash"],
                "replaced": dropped}
     meta = {**{k: v for k, v in old.items() if k not in ("summary", "runs")},
-            "code": code, "protocol": PROTOCOL, "score_kind": base["score_kind"],
+            "code": code, "protocol": protocol, "score_kind": base["score_kind"],
             "learners": LEARNERS, "sessions": [*old.get("sessions", []), session]}
     meta.setdefault("commit", session["commit"])  # of the first session
     meta.setdefault("started", session["started"])
@@ -739,7 +788,7 @@ def main() -> None:
                                                 for x in start["scores"]):
                 continue
             learn_jobs.append({**j, "path": start["path"], "initial_scores": start["scores"],
-                               "code": code["hash"]})
+                               "code": code["hash"], "checkpoints": list(checkpoints)})
         unusable = sorted({start_key(j) for j in jobs} - {start_key(j) for j in learn_jobs})
         for key in unusable:
             s = by_key[key]
@@ -757,7 +806,7 @@ def main() -> None:
     session["machine"]["load_end"] = os.getloadavg()
     session["runs_added"] = len(runs) - session["runs_before"]
     rows = _write(args.json, meta, runs)
-    print_table(rows)
+    print_table(rows, checkpoints)
     if runs:
         plot(runs, args.plot)
     print(f"wrote {args.json} ({len(runs)} runs, {session['runs_added']} new) and {args.plot} "
@@ -765,7 +814,7 @@ def main() -> None:
 
 
 def _write(filename: str, meta: dict[str, Any], runs: list[dict[str, Any]]) -> list[Any]:
-    rows = summarise(runs)
+    rows = summarise(runs, meta["protocol"]["checkpoints"])
     tmp = FsPath(f"{filename}.tmp")
     tmp.write_text(json.dumps({**meta, "summary": rows, "runs": runs}, indent=1))
     tmp.replace(filename)
