@@ -12,8 +12,15 @@ test: setup
 demo: setup
 	@bash scripts/demo.sh
 
+# Every bench/*.py in turn, run from a new temporary directory (the files they write land there,
+# not in the tree); exits non-zero when any failed. BENCH_ARGS=--quick: each one's small sample.
+BENCH_ARGS ?=
 bench: setup
-	@bash -c 'source scripts/env.sh && for b in bench/*_bench.py; do echo "== $$b"; python $$b || exit 1; done'
+	@bash -c 'source scripts/env.sh && root="$$PWD" && out="$$(mktemp -d -t hl_bench.XXXXXX)" \
+	  && cd "$$out" && echo "== working directory $$out" && failed="" \
+	  && for b in "$$root"/bench/*.py; do echo "== bench/$${b##*/} $(BENCH_ARGS)"; \
+	       python "$$b" $(BENCH_ARGS) || failed="$$failed bench/$${b##*/}"; done \
+	  && if [ -n "$$failed" ]; then echo "== failed:$$failed"; exit 1; fi; echo "== all passed"'
 
 # The whole harness in the simulation: six sub-paths learned in order, the final run,
 # DIR/report.md. HARNESS_RESUME=true continues a stopped one.
