@@ -5,13 +5,13 @@ run as a subprocess from an empty working directory with the package's environme
 the benchmark's own code path on a small sample (seconds; the simulation's at most ~30 s of CPU),
 so a benchmark that no longer matches the code it measures fails here, not in `make bench`.
 
-A table, as the benchmarks print them (find_tables):
-  * a header line: at least two columns, either markdown cells (``| a | b |``) or fields
-    apart by white space (``task   initial   learner``);
-  * right below it a rule: only ``-``, ``|``, ``:``, ``+`` and spaces, with at least three
-    ``-`` (``|---|---|`` or ``--------``);
-  * right below that at least one row: a non-blank line that is not a rule; below a markdown
-    header a row is a markdown line with as many cells as the header.
+A table, as the benchmarks print them (find_tables), is one of
+  * markdown: a header line of at least two cells (``| a | b |``), right below it a rule with
+    as many cells, each of dashes (``|---|---|``, colons allowed), then at least one line with
+    as many cells;
+  * aligned: a header line of at least two fields apart by white space (``task   learner``),
+    right below it a rule of dashes and spaces only (``--------``), then at least one
+    non-blank line that is not a rule.
 """
 
 from __future__ import annotations
@@ -29,7 +29,8 @@ ROOT = Path(__file__).resolve().parents[2]
 BENCHMARKS = sorted((ROOT / "bench").glob("*.py"))
 RESULTS = ROOT / "bench" / "results"  # stored measurements: a quick run never touches them
 TIMEOUT = 600.0  # [s] wall per benchmark: ~20x its quick CPU time, for a loaded machine
-RULE = re.compile(r"^[\s|:+-]*-{3,}[\s|:+-]*$")
+RULE = re.compile(r"^[\s-]*-{3,}[\s-]*$")  # an aligned table's rule
+RULE_CELL = re.compile(r"^:?-{3,}:?$")  # a cell of a markdown table's rule
 
 
 def _cells(line: str) -> list[str] | None:
@@ -40,10 +41,23 @@ def _cells(line: str) -> list[str] | None:
     return [c.strip() for c in s[1:-1].split("|")]
 
 
-def _columns(line: str) -> int:
-    """How many columns a header line has: markdown cells, else white-space separated fields."""
+def _is_rule(line: str) -> bool:
     cells = _cells(line)
-    return len(cells) if cells is not None else len(line.split())
+    return bool(RULE.match(line)) or (cells is not None
+                                      and all(RULE_CELL.match(c) for c in cells))
+
+
+def _rows(lines: list[str], width: int) -> list[str]:
+    """The table rows at the top of `lines`: markdown lines of `width` cells (width 0: any
+    non-blank line), up to a blank line, a rule or a line that does not fit."""
+    rows = []
+    for line in lines:
+        if not line.strip() or _is_rule(line):
+            break
+        if width and len(_cells(line) or []) != width:
+            break
+        rows.append(line)
+    return rows
 
 
 def find_tables(text: str) -> list[tuple[str, list[str]]]:
@@ -52,18 +66,18 @@ def find_tables(text: str) -> list[tuple[str, list[str]]]:
     found = []
     for i in range(len(lines) - 2):
         header, rule = lines[i], lines[i + 1]
-        if not header.strip() or RULE.match(header) or not RULE.match(rule):
+        if not header.strip() or _is_rule(header):
             continue
-        if _columns(header) < 2:
-            continue
-        width = len(_cells(header) or [])
-        rows = []
-        for line in lines[i + 2:]:
-            if not line.strip() or RULE.match(line):
-                break
-            if width and len(_cells(line) or []) != width:
-                break
-            rows.append(line)
+        cells, rule_cells = _cells(header), _cells(rule)
+        if cells is not None:  # markdown
+            if len(cells) < 2 or rule_cells is None or len(rule_cells) != len(cells) \
+                    or not all(RULE_CELL.match(c) for c in rule_cells):
+                continue
+            rows = _rows(lines[i + 2:], len(cells))
+        else:  # aligned
+            if len(header.split()) < 2 or not RULE.match(rule):
+                continue
+            rows = _rows(lines[i + 2:], 0)
         if rows:
             found.append((header, rows))
     return found
@@ -82,6 +96,9 @@ def test_log_lines_headers_without_rows_and_ragged_rows_are_no_table() -> None:
     assert find_tables("| a | b |\n|---|---|\n| only one cell |") == []  # cells do not match
     assert find_tables("single\n------\nrow") == []  # one column
     assert find_tables("----\n----\n| a |") == []  # a rule is no header
+    assert find_tables("part time\n|---|---|\n| plan | 1.5 |") == []  # not markdown above
+    assert find_tables("| a | b |\n|---|\n| 1 | 2 |") == []  # the rule's cells do not match
+    assert find_tables("| a | b |\n--------\n| 1 | 2 |") == []
 
 
 def _results_state() -> dict[str, int]:
