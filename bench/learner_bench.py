@@ -19,7 +19,11 @@ reduction "fail", counted as the worst value in the medians); the share of faile
 the learner's own seconds per trial (ask + tell). Output: a table on stdout (medians over
 seeds, the number of seeds of each row), a JSON file with every run (written after each
 finished run and each initial path) and a plot of the best-so-far curves |S_reported|/|S_0|
-over the trials (median and quartiles over seeds).
+over the trials (median and quartiles over seeds). Simulation faults (sim.fault.SimulationFault:
+a diverged physics step fails the trial with the fault's message, as the runner reports it)
+are counted, not hidden in the failed share: per run (its trials and its checkpoints' re-runs,
+``simulation_faults``), per initial path, and in the table's "faults" column (the sum over the
+row's runs; "?" when a stored run predates the count).
 
 Deterministic runs, so a protocol can be gathered over several sessions (--resume): a run is
 a function of its key (task, initial, seed, learner, its settings, budget, score kind) and
@@ -89,7 +93,8 @@ from harness_learning.learning.learners import (
     make_learner,
 )
 from harness_learning.learning.learners.box import BoxSpace
-from harness_learning.sim import World, load_board_config
+from harness_learning.learning.memory import SIMULATION_FAULT
+from harness_learning.sim import SimulationFault, World, load_board_config
 from harness_learning.sim.offline.pool import WorkerPool
 from harness_learning.sim.runner import PACKAGE_ROOT, Runner
 from harness_learning.tasks.path import Path
@@ -172,32 +177,47 @@ def _waypoint_samples(result: Any, path: Path, n_r: int) -> np.ndarray | None:
 
 
 def run_trial(task_name: str, path: Path, score_kind: str, noise_seed: int) -> TrialResult:
-    """One trial in this process' world: run, release, check the clip, score."""
+    """One trial in this process' world: run, release, check the clip, score. A simulation
+    fault (in the motion or while the bundle settles) fails it with the fault's message
+    (is_fault); the next trial's start state re-arms the world."""
     run = runner()
     task = run.task(task_name)
     extra = ({"noise_seed": noise_seed}
              if "noise_seed" in inspect.signature(run.run_task).parameters else {})
     t0 = time.perf_counter()
     result = run.run_task(task_name, path.positions, **extra)
-    inserted = bool(result.success) and _inserted(run, task)
-    ok = bool(result.success) and inserted
-    score, penalties = scoring.trial_score(result.success, inserted, result.forces, score_kind)
+    success, message = bool(result.success), result.message
+    try:
+        inserted = success and _inserted(run, task)
+    except SimulationFault as fault:
+        success, inserted, message = False, False, str(fault)
+    ok = success and inserted
+    score, penalties = scoring.trial_score(success, inserted, result.forces, score_kind)
     forces = np.asarray(result.forces, dtype=float) if ok else np.zeros(0)
-    message = result.message or ("" if inserted else "not inserted")
-    return TrialResult(path, bool(result.success), inserted, forces, score, penalties,
+    message = message or ("" if inserted else "not inserted")
+    return TrialResult(path, success, inserted, forces, score, penalties,
                        _waypoint_samples(result, path, forces.size), float(result.duration),
                        message, {"trial": time.perf_counter() - t0})
 
 
-def evaluate(task_name: str, path: Path, score_kind: str, noise_seed: int) -> list[float]:
-    """Scores of RERUNS runs of path (FAILURE_SCORE for a failed run)."""
-    return [run_trial(task_name, path, score_kind, noise_seed + k).score for k in range(RERUNS)]
+def is_fault(message: str) -> bool:
+    """Whether a trial's message (a TrialResult's, or a run's ``told`` one) is a simulation
+    fault's."""
+    return message.startswith(SIMULATION_FAULT)
+
+
+def evaluate(task_name: str, path: Path, score_kind: str,
+             noise_seed: int) -> tuple[list[float], int]:
+    """Scores of RERUNS runs of path (FAILURE_SCORE for a failed run) and how many of the
+    runs a simulation fault ended."""
+    results = [run_trial(task_name, path, score_kind, noise_seed + k) for k in range(RERUNS)]
+    return [r.score for r in results], sum(is_fault(r.message) for r in results)
 
 
 def initial_path(job: dict[str, Any]) -> dict[str, Any]:
     """Phase 1: the (task, initial, seed)'s starting path and its score over RERUNS runs."""
     task = runner().task(job["task"])
-    path, tries = task.initial_path, 0
+    path, tries, faults = task.initial_path, 0, 0
     if job["initial"] == "perturbed":
         space = BoxSpace(path)
         rng = np.random.default_rng([job["seed"], 7919])
@@ -208,13 +228,17 @@ def initial_path(job: dict[str, Any]) -> dict[str, Any]:
                 offset = rng.uniform(-PERTURB_SHARE, PERTURB_SHARE, 3) * wp.bound
                 candidate = candidate.moved(i, np.clip(np.asarray(wp.position) + offset,
                                                        wp.lower, wp.upper))
-            if run_trial(job["task"], candidate, job["score_kind"], EVAL_NOISE - tries).ok:
+            tried = run_trial(job["task"], candidate, job["score_kind"], EVAL_NOISE - tries)
+            faults += is_fault(tried.message)
+            if tried.ok:
                 path = candidate
                 break
         else:
-            return {**job, "path": None, "tries": tries, "scores": []}
-    scores = evaluate(job["task"], path, job["score_kind"], EVAL_NOISE + 1000 * job["seed"])
-    return {**job, "path": path.to_dict(), "tries": tries, "scores": scores}
+            return {**job, "path": None, "tries": tries, "scores": [],
+                    "simulation_faults": faults}
+    scores, more = evaluate(job["task"], path, job["score_kind"], EVAL_NOISE + 1000 * job["seed"])
+    return {**job, "path": path.to_dict(), "tries": tries, "scores": scores,
+            "simulation_faults": faults + more}
 
 
 def learn(job: dict[str, Any]) -> dict[str, Any]:
@@ -245,8 +269,11 @@ def learn(job: dict[str, Any]) -> dict[str, Any]:
             if learner.trials in job.get("checkpoints", CHECKPOINTS) and stop_after is None:
                 checkpoints[str(learner.trials)] = _checkpoint(job, best, s0)
             t = time.perf_counter()
+    faults = sum(is_fault(message) for _, _, message in told) \
+        + sum(c.get("simulation_faults", 0) for c in checkpoints.values())
     return {key: job[key] for key in (*KEY_FIELDS, "config", "code")} | {
         "s0": s0, "trials": learner.trials, "failed_share": failed / max(learner.trials, 1),
+        "simulation_faults": faults,
         "wall_per_trial": wall / max(learner.trials, 1),
         "learner_per_trial": own / max(learner.trials, 1), "curve": curve, "told": told,
         "checkpoints": checkpoints, "events": getattr(learner, "events", None)
@@ -255,13 +282,14 @@ def learn(job: dict[str, Any]) -> dict[str, Any]:
 
 def _checkpoint(job: dict[str, Any], best: Any, s0: float) -> dict[str, Any]:
     if best is None:
-        return {"reduction": None, "scores": [], "runs": 0, "why": "no successful path"}
-    scores = evaluate(job["task"], best.path, job["score_kind"],
-                      EVAL_NOISE + 100_000 + 1000 * job["seed"])
+        return {"reduction": None, "scores": [], "runs": 0, "why": "no successful path",
+                "simulation_faults": 0}
+    scores, faults = evaluate(job["task"], best.path, job["score_kind"],
+                              EVAL_NOISE + 100_000 + 1000 * job["seed"])
     ok = all(s > scoring.FAILURE_SCORE for s in scores)
     return {"reduction": 1.0 - float(np.mean(np.abs(scores))) / s0 if ok else None,
             "scores": scores, "runs": best.runs, "reported": best.mean_score,
-            "path": best.path.to_dict()}
+            "path": best.path.to_dict(), "simulation_faults": faults}
 
 
 # --- jobs and resuming ---------------------------------------------------------------------
@@ -535,6 +563,8 @@ def summarise(runs: list[dict[str, Any]],
         row["failed_share"] = float(np.median([r["failed_share"] for r in group]))
         row["wall_per_trial"] = float(np.median([r["wall_per_trial"] for r in group]))
         row["learner_per_trial"] = float(np.median([r["learner_per_trial"] for r in group]))
+        counted = [r["simulation_faults"] for r in group if "simulation_faults" in r]
+        row["simulation_faults"] = sum(counted) if len(counted) == len(group) else None
         rows.append(row)
     return rows
 
@@ -545,20 +575,27 @@ def print_table(rows: list[dict[str, Any]], checkpoints: Sequence[int] = CHECKPO
         return v if isinstance(v, str) else "fail" if v is None else f"{100 * v:6.1f} %"
     head = (f"{'task':6} {'initial':9} {'learner':8} {'seeds':>5} "
             + " ".join(f"{'red@' + str(c):>9}" for c in checkpoints)
-            + f" {'failed':>7} {'s/trial':>8} {'learner s':>9}")
+            + f" {'failed':>7} {'s/trial':>8} {'learner s':>9} {'faults':>6}")
     print(head)
     print("-" * len(head))
     for r in rows:
         print(f"{r['task']:6} {r['initial']:9} {r['learner']:8} {r['seeds']:5d} "
               + " ".join(f"{cell(r[f'reduction_{c}']):>9}" for c in checkpoints)
               + f" {100 * r['failed_share']:6.1f}% {r['wall_per_trial']:8.2f} "
-              f"{r['learner_per_trial']:9.3f}")
+              f"{r['learner_per_trial']:9.3f} {faults_cell(r.get('simulation_faults')):>6}")
     variants = {r["learner"]: r for r in rows if "#" in r["learner"]}
     for name, r in sorted(variants.items()):
         print(f"{name}: budget {r['budget']}, settings "
               f"{json.dumps(r['settings'], sort_keys=True)}")
     print("seeds: how many seeds each row's medians are over; fail: the median is a failed "
-          "re-run of the best path")
+          "re-run of the best path; faults: runs a simulation fault ended (trials and "
+          "checkpoint re-runs, summed over the row's runs; ?: a run stored before they were "
+          "counted), also in the failed share")
+
+
+def faults_cell(faults: int | None) -> str:
+    """A row's simulation faults as the table shows them (None: not counted)."""
+    return "?" if faults is None else str(faults)
 
 
 PLOT_TOP = 3.0  # [|S| / initial |S|] top of the curves' axis: a first generation far worse
@@ -800,9 +837,16 @@ def run_protocol(args: argparse.Namespace, json_file: str, plot_file: str,
             print(f"[{time.perf_counter() - t0:7.0f} s] {run['task']} {run['initial']} "
                   f"seed {run['seed']} {run['learner']}: "
                   + ", ".join(f"{c}: {v['reduction']}" for c, v in run["checkpoints"].items())
-                  + f", failed {run['failed_share']:.2f}", flush=True)
+                  + f", failed {run['failed_share']:.2f}, simulation faults "
+                  f"{run['simulation_faults']}", flush=True)
             _write(args.json, meta, runs)
     session["wall_seconds"] = time.perf_counter() - t0
+    counted = [s.get("simulation_faults") for s in starts]
+    print("simulation faults of the initial paths' runs: "
+          + (f"{sum(counted)}" if None not in counted else
+             f"{sum(c for c in counted if c is not None)} in "
+             f"{sum(c is not None for c in counted)} of {len(starts)} (the others stored "
+             "before they were counted)"), flush=True)
     session["machine"]["load_end"] = os.getloadavg()
     session["runs_added"] = len(runs) - session["runs_before"]
     rows = _write(args.json, meta, runs)

@@ -45,6 +45,11 @@ target: ≤ 1/3).
         [--workers 2] [--learner ga] [--warm-start-factor 1.0] [--json offline_warm.json] [--quick]
     python bench/offline_bench.py [--quick]   # speed, then warm
 
+Both count the simulation faults they met (sim.fault.SimulationFault: world_trial restores the
+start state and runs the trial once more; a second fault fails it as "simulation fault"):
+speed a line per worker count, warm a "sim faults" column per seed (its three runs) and a line
+for the paths measured outside the runs. A diverged world is then never averaged unseen.
+
 The main results are printed as markdown tables. --quick: the same code path with a small
 sample (speed: QUICK_SPEED, the ceiling's units a tenth of their size; warm: QUICK_WARM, its run
 directories and JSON in a temporary directory removed at the end).
@@ -65,7 +70,7 @@ import numpy as np
 
 from harness_learning.learning.learners import TrialResult, load_learner_config
 from harness_learning.learning.loop import LearningLoop, start_learner, trial_result
-from harness_learning.learning.memory import RunMemory
+from harness_learning.learning.memory import FaultCount, RunMemory, fault_count
 from harness_learning.learning.warm_start import load_warm_start
 from harness_learning.sim.offline import learn
 from harness_learning.sim.offline.board_overrides import PERTURBED_BOARD
@@ -153,8 +158,8 @@ class TimedLearning:
 
     def summary(self) -> dict[str, Any]:
         """Generation wall times [s], load averages, the trials (path, score), the workers'
-        CPU per trial [s] and the share of the wall time they spent in trials (their
-        execute + check + restore laps)."""
+        CPU per trial [s], the share of the wall time they spent in trials (their
+        execute + check + restore laps) and the simulation faults of the trials."""
         records = self.memory.read_trials()
         cpu = [float(t.extra["worker_cpu"]) for t in records]
         busy = sum(t.result.timing.get(lap, 0.0) for t in records for lap in WORKER_LAPS)
@@ -162,7 +167,8 @@ class TimedLearning:
                 "load": [*self.loads, _load()],
                 "trials": [(t.result.path.to_dict(), t.result.score) for t in records],
                 "cpu_per_trial": float(np.mean(cpu)), "cpu_seconds": float(np.sum(cpu)),
-                "busy_share": busy / (self.workers * sum(self.times))}
+                "busy_share": busy / (self.workers * sum(self.times)),
+                "simulation_faults": fault_count(t.extra for t in records)}
 
 
 def interleaved_generations(task: str, generations: int, population: int, seed: int,
@@ -272,6 +278,8 @@ def speed(args: argparse.Namespace) -> None:
         print(f"{run['workers']} worker(s): {run['cpu_per_trial']:.2f} CPU s per trial in the "
               f"workers, {run['cpu_seconds'] / wall:.2f} cores used on average, workers in "
               f"trials {100 * run['busy_share']:.0f} % of the wall time")
+    for run in runs:
+        print(f"{run['workers']} worker(s): simulation faults: {run['simulation_faults']}")
     print("same trials with 1 and 2 workers:", one["trials"] == two["trials"])
     _print_ceiling("before", before, args.ceiling_units, args.ceiling_scale)
     _print_ceiling("after", after, args.ceiling_units, args.ceiling_scale)
@@ -283,6 +291,13 @@ def speed(args: argparse.Namespace) -> None:
         FsPath(args.json).write_text(json.dumps(
             {"args": vars(args), "runs": runs, "ceiling_before": before,
              "ceiling_after": after}, indent=1, default=str))
+
+
+def run_faults(run_dir: FsPath) -> FaultCount:
+    """The simulation faults of a run directory's trials (none if it holds none)."""
+    memory = RunMemory(run_dir)
+    return fault_count(t.extra for t in memory.read_trials()) if memory.trials_file.exists() \
+        else FaultCount()
 
 
 def _curve(run_dir: FsPath, s0: float) -> list[float]:
@@ -303,7 +318,8 @@ def path_scores(task: str, paths: list[Path], overrides: tuple[str, ...], worker
                 cache: FsPath | None = None, runs: int = INITIAL_RUNS) -> list[list[TrialResult]]:
     """`runs` trials of each path on the board with `overrides` (the same noise seeds for
     every path); `cache`: a JSON file of earlier measurements, reused for the same task,
-    board, path and noise seeds, and extended."""
+    board, path and noise seeds, and extended (each entry with its runs' simulation faults:
+    cache_faults)."""
     def key(entry: dict[str, Any]) -> str:
         return json.dumps({k: entry[k] for k in ("task", "overrides", "runs", "noise", "path")},
                           sort_keys=True)
@@ -316,9 +332,10 @@ def path_scores(task: str, paths: list[Path], overrides: tuple[str, ...], worker
     found = {key(e): e for e in known}
     missing = [p for p in paths if key(new(p)) not in found]
     if missing:
-        for p, results in zip(missing, _measure(task, missing, overrides, workers, runs),
-                              strict=True):
-            entry = {**new(p), "results": [r.to_dict(with_penalties=True) for r in results]}
+        for p, (results, faults) in zip(missing, _measure(task, missing, overrides, workers,
+                                                          runs), strict=True):
+            entry = {**new(p), "results": [r.to_dict(with_penalties=True) for r in results],
+                     "simulation_faults": vars(faults)}
             found[key(entry)] = entry
             known.append(entry)
         if cache:
@@ -326,8 +343,19 @@ def path_scores(task: str, paths: list[Path], overrides: tuple[str, ...], worker
     return [[TrialResult.from_dict(d) for d in found[key(new(p))]["results"]] for p in paths]
 
 
-def _measure(task: str, paths: list[Path], overrides: tuple[str, ...],
-             workers: int, runs: int) -> list[list[TrialResult]]:
+def cache_faults(cache: FsPath) -> FaultCount | None:
+    """The simulation faults of every path measurement in `cache` (None: an entry made
+    before they were counted)."""
+    counts = [e.get("simulation_faults") for e in json.loads(cache.read_text())] \
+        if cache.exists() else []
+    if any(c is None for c in counts):
+        return None
+    return sum((FaultCount(**c) for c in counts), FaultCount())
+
+
+def _measure(task: str, paths: list[Path], overrides: tuple[str, ...], workers: int,
+             runs: int) -> list[tuple[list[TrialResult], FaultCount]]:
+    """`runs` trials of each path: their results and their simulation faults."""
     spec = _spec(task, overrides)
     jobs = [TrialJob(spec, p.positions, INITIAL_NOISE + k) for p in paths
             for k in range(runs)]
@@ -336,7 +364,9 @@ def _measure(task: str, paths: list[Path], overrides: tuple[str, ...],
     kind = load_learner_config(CONFIG / "learner.yaml").score_kind
     results = [trial_result(p, o, kind) for p, o in
                zip([p for p in paths for _ in range(runs)], outcomes, strict=True)]
-    return [results[i * runs:(i + 1) * runs] for i in range(len(paths))]
+    return [(results[i * runs:(i + 1) * runs],
+             fault_count(o.extra for o in outcomes[i * runs:(i + 1) * runs]))
+            for i in range(len(paths))]
 
 
 def _mean_abs(results: list[TrialResult]) -> float | None:
@@ -414,6 +444,7 @@ def warm_runs(args: argparse.Namespace, out: FsPath, json_file: FsPath) -> None:
     step = config.batch if config.kind == "bo" else config.population  # trials a generation
     if args.full:
         step = args.budget
+    faults: dict[int, FaultCount] = {}
     for seed in args.seeds:
         s, d = ["--seed", str(seed)], dirs[seed]
         _learn([*common, *s, *perturbed, "--budget", str(args.budget), "--run-dir",
@@ -432,6 +463,8 @@ def warm_runs(args: argparse.Namespace, out: FsPath, json_file: FsPath) -> None:
             if args.full or max(w) >= c[-1]:
                 break
         warm_trials = RunMemory(d["warm"]).read_trials()
+        faults[seed] = sum((run_faults(d[n]) for n in ("nominal", "cold", "warm")),
+                           FaultCount())
         moved = _mean_abs(transferred[seed])
         target = c[-1]
         reached = next((k + 1 for k, v in enumerate(w) if v >= target), None)
@@ -444,7 +477,8 @@ def warm_runs(args: argparse.Namespace, out: FsPath, json_file: FsPath) -> None:
             "cold_first": c[0], "cold_final": target, "warm_first": w[0],
             "warm_first_is_warm_path": warm_trials[0].result.path == warms[seed].path,
             "warm_final": w[-1], "warm_trials_run": len(w), "warm_trials_to_cold_final": reached,
-            "cold_trials": len(c), "cold_curve": c, "warm_curve": w})
+            "cold_trials": len(c), "cold_curve": c, "warm_curve": w,
+            "simulation_faults": vars(faults[seed])})
     learner = args.learner or load_learner_config(CONFIG / "learner.yaml").kind
     print(f"\nwarm vs cold on the perturbed board ({', '.join(PERTURBED_BOARD)}), learner "
           f"{learner}, nominal run {args.sim_budget} trials, perturbed runs {args.budget} "
@@ -453,7 +487,7 @@ def warm_runs(args: argparse.Namespace, out: FsPath, json_file: FsPath) -> None:
     ratios, table = [], []
     for r in rows:
         if "why" in r:
-            table.append([str(r["seed"]), r["why"], *[""] * 6])
+            table.append([str(r["seed"]), r["why"], *[""] * 7])
             continue
         k = r["warm_trials_to_cold_final"]
         ratios.append(k / r["cold_trials"] if k else np.inf)
@@ -462,13 +496,20 @@ def warm_runs(args: argparse.Namespace, out: FsPath, json_file: FsPath) -> None:
         table.append([str(r["seed"]), _pct(r["nominal_final"]),
                       _pct(r["warm_path_on_perturbed"]), _pct(r["cold_first"]),
                       _pct(r["cold_final"]), first,
-                      f"{_pct(r['warm_final'])} @{r['warm_trials_run']}", needed])
+                      f"{_pct(r['warm_final'])} @{r['warm_trials_run']}", needed,
+                      str(faults[r["seed"]].runs)])
     print_table(["seed", "nominal", "warm path", "cold 1st", "cold final", "warm 1st",
-                 "warm last", "warm trials to cold final"], table)
+                 "warm last", "warm trials to cold final", "sim faults"], table)
     print("nominal: the nominal run's best on its board; warm path: that path on the perturbed "
           f"board before learning (mean of {args.initial_runs}); * the warm run's first trial is "
           "not the warm path; warm last @k: after the k trials run (without --full the warm run "
-          "stops at the end of the generation that reached the cold run's final reduction)")
+          "stops at the end of the generation that reached the cold run's final reduction); "
+          "sim faults: runs of the seed's nominal, cold and warm trials that a diverging "
+          "simulation ended (" + "; ".join(f"seed {k}: {v}" for k, v in faults.items()) + ")")
+    path_faults = cache_faults(cache)
+    print("simulation faults of the paths measured outside the runs: "
+          + ("not counted (measured before faults were)" if path_faults is None
+             else str(path_faults)))
     if ratios:
         print(f"median warm trials / cold trials: {float(np.median(ratios)):.2f} "
               f"(target <= 0.33); load average at the end {os.getloadavg()[0]:.1f}")

@@ -18,6 +18,10 @@ factor = simulated s / wall s, and simulated s / CPU s of this process (higher i
 
 --task all: for each of the six tasks, its initial path through the runner and through
 sim_node's loop; prints the CPU real-time factor of sim_node's loop per task.
+Every run counts the simulation faults it met (sim.fault.SimulationFault: a diverged physics
+step, which fails a runner trial with the fault's message and makes sim_node restore the
+trial's start state): a "faults" column per task, a line for the single-task rows; a run that
+faulted is no real-time factor of the board.
 The tables are printed in markdown. --quick: the same rows, each sim_node row run once and
 QUICK_FRAMES renders timed per camera (about 10 s).
 """
@@ -36,6 +40,7 @@ import numpy as np
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 
 from harness_learning import core
+from harness_learning.learning.memory import SIMULATION_FAULT
 from harness_learning.ros.sim_node import Rates, SimNode
 from harness_learning.sim import World, load_board_config
 from harness_learning.sim.runner import PACKAGE_ROOT, TASK_ORDER, Runner, task_positions
@@ -82,10 +87,15 @@ class SerialisingPublisher:
         self.bytes += buffer.tell()
 
 
+def runner_faults(result) -> int:
+    """1 if a simulation fault ended the runner's trial (RunResult: its message), else 0."""
+    return int(not result.success and result.message.startswith(SIMULATION_FAULT))
+
+
 def run_as_node(runner: Runner, task, rates: Rates, subscribed: set[str]) -> dict[str, float]:
     """Resets to the task's start, executes its initial path through SimNode.step_once, then
     rests for one top-camera period: wall and simulated seconds of the motion and of the rest,
-    and the wall seconds per part."""
+    the wall seconds per part and the simulation faults sim_node recovered from."""
     SerialisingPublisher.subscribed = subscribed
     node = SimNode(runner.world, runner, task.name, rates, make_publisher=SerialisingPublisher)
     node.reset_world()
@@ -102,7 +112,7 @@ def run_as_node(runner: Runner, task, rates: Rates, subscribed: set[str]) -> dic
         node.step_once()
     out = {"sim motion": sim1 - sim0, "wall motion": wall1 - wall0, "cpu motion": cpu1 - cpu0,
            "sim total": world.time - sim0, "wall total": time.perf_counter() - wall0,
-           "cpu total": time.process_time() - cpu0}
+           "cpu total": time.process_time() - cpu0, "simulation faults": float(node.faults)}
     out.update(node.timing)
     return out
 
@@ -133,14 +143,18 @@ def all_tasks(repeat: int) -> None:
         cpu_runner = time.process_time() - c0
         tries = [run_as_node(runner, task, Rates(), {top}) for _ in range(repeat)]
         r = min(tries, key=lambda x: x["cpu total"])
+        faults = runner_faults(result) + sum(int(x["simulation faults"]) for x in tries)
         peak = result.raw_forces.max() if result.raw_forces.size else float("nan")
-        rows.append([name, "yes" if result.success else "no", f"{r['sim motion']:.2f}",
+        rows.append([name, "yes" if result.success else "no", str(faults),
+                     f"{r['sim motion']:.2f}",
                      f"{peak:.1f}", f"{result.duration / cpu_runner:.2f}",
                      f"{r['sim motion'] / r['cpu motion']:.2f}",
                      f"{r['sim motion'] / r['wall motion']:.2f}",
                      f"{r['sim total'] / r['cpu total']:.2f}"])
-    print_table(["task", "ok", "sim s", "peak N", "runner cpu", "sim_node cpu", "wall",
+    print_table(["task", "ok", "faults", "sim s", "peak N", "runner cpu", "sim_node cpu", "wall",
                  "+ rest cpu"], rows)
+    print("faults: simulation faults met by the task's runner trial and its sim_node runs "
+          f"({sum(int(r[2]) for r in rows)} in all)")
     print(f"\nmachine load (1, 5, 15 min): {' '.join(f'{x:.2f}' for x in os.getloadavg())} "
           f"on {os.cpu_count()} cores")
 
@@ -183,8 +197,10 @@ def main() -> None:
              {top} | wrist)]
     world.render_top(), world.render_wrist()  # the first frames build the GL contexts
     runs = []
+    node_faults = 0
     for label, rates, subs in rows:  # best of --repeat: the machine is shared
         tries = [run_as_node(runner, task, rates, subs) for _ in range(args.repeat)]
+        node_faults += sum(int(r["simulation faults"]) for r in tries)
         runs.append((label, min(tries, key=lambda r: r["cpu total"])))
 
     print(f"world built in {t_build:.2f} s; start state of {args.task} prepared in "
@@ -192,6 +208,8 @@ def main() -> None:
     print(f"{args.task} initial path: success {result.success}, {sim_pure:.2f} s simulated, "
           f"peak {result.raw_forces.max():.2f} N, mean {result.raw_forces.mean():.2f} N, "
           f"dt {world.dt * 1e3:.2f} ms, {sim_pure / world.dt:.0f} steps")
+    print(f"simulation faults: {runner_faults(result) + node_faults} (runner trial "
+          f"{runner_faults(result)}, sim_node runs {node_faults})")
     print()
     print("real-time factor = simulated s / wall s (wall) or / CPU s of this process (cpu: what")
     print("one undisturbed core would give); motion = the path, + rest = one picture after it")

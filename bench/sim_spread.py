@@ -7,7 +7,9 @@ MuJoCo world (harness_learning.sim.Runner, no ROS). A path fails when the force 
 or its bundle is not in the task's clip afterwards (a second sub-path: or no longer in clip1).
 Prints per task the |score| range among the successful paths, their spread max/min and the
 failures (a markdown table, the failures' reasons after it); the board must give a spread >= 2
-and at least one failure over 20 paths. --quick: the same for spc1 with QUICK_PATHS paths.
+and at least one failure over 20 paths. A path a simulation fault ended (sim.fault: a diverged
+physics step) is a failure of the simulation, not of the path: counted in its own column and
+in no other. --quick: the same for spc1 with QUICK_PATHS paths.
 
     python bench/sim_spread.py [--tasks spc1,spc2] [--paths 20] [--seed 0] [--json out.json]
                                [--robot robot.yaml] [--quick]
@@ -23,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from harness_learning import core
+from harness_learning.learning.memory import SIMULATION_FAULT
 from harness_learning.robot.config import load_robot_config
 from harness_learning.sim import World, load_board_config
 from harness_learning.sim.runner import PACKAGE_ROOT, TASK_ORDER, Runner
@@ -47,7 +50,8 @@ def trial(runner: Runner, name: str, positions: np.ndarray) -> dict[str, Any]:
     result = runner.run_task(name, positions=positions)
     world = runner.world
     if not result.success:
-        return {"success": False, "why": result.message}
+        return {"success": False, "why": result.message,
+                "fault": result.message.startswith(SIMULATION_FAULT)}
     if not world.cable_in_clip(task.cable, task.clip):
         return {"success": False, "why": f"not inserted in {task.clip}"}
     if task.clip != "clip1" and not world.cable_in_clip(task.cable, "clip1"):
@@ -63,8 +67,10 @@ def spread(runner: Runner, name: str, n_paths: int, seed: int) -> dict[str, Any]
     task = runner.task(name)
     trials = [trial(runner, name, random_path(task, rng).positions) for _ in range(n_paths)]
     scores = [abs(t["score"]) for t in trials if t["success"]]
+    faults = sum(bool(t.get("fault")) for t in trials)
     ratio = max(scores) / min(scores) if len(scores) >= 2 and min(scores) > 0 else float("nan")
-    return {"trials": trials, "successful": len(scores), "failed": n_paths - len(scores),
+    return {"trials": trials, "successful": len(scores), "faults": faults,
+            "failed": n_paths - len(scores) - faults,
             "abs_score_min": min(scores, default=float("nan")),
             "abs_score_max": max(scores, default=float("nan")), "spread": ratio}
 
@@ -89,12 +95,13 @@ def main() -> None:
     runner = Runner(World(load_board_config(PACKAGE_ROOT / "config" / "board.yaml"),
                           robot=robot, noise=False))
     out = {}
-    print("| task | paths | ok | failed | min abs score | max abs score | spread | CPU s |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| task | paths | ok | failed | sim faults | min abs score | max abs score | spread "
+          "| CPU s |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for name in tasks:
         t0 = time.process_time()
         out[name] = r = spread(runner, name, n_paths, args.seed)
-        print(f"| {name} | {n_paths} | {r['successful']} | {r['failed']} "
+        print(f"| {name} | {n_paths} | {r['successful']} | {r['failed']} | {r['faults']} "
               f"| {r['abs_score_min']:.1f} | {r['abs_score_max']:.1f} | {r['spread']:.1f}x "
               f"| {time.process_time() - t0:.0f} |", flush=True)
     for name, r in out.items():

@@ -28,7 +28,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path as FsPath
 from typing import Any
@@ -56,6 +56,35 @@ class TrialRecord:
     wall_time: float  # [s] since the epoch, when the line was written
     result: TrialResult
     extra: dict[str, Any] = field(default_factory=dict)  # the cell's extra fields
+
+
+@dataclass(frozen=True)
+class FaultCount:
+    """The simulation faults of some trials (the cell's ``simulation_faults`` and ``failure``
+    extras): ``runs`` of them that a diverging simulation ended (a re-run included), ``trials``
+    touched by one, ``ended`` trials whose every run faulted (failed trials of their own)."""
+
+    runs: int = 0
+    trials: int = 0
+    ended: int = 0
+
+    def __add__(self, other: FaultCount) -> FaultCount:
+        return FaultCount(self.runs + other.runs, self.trials + other.trials,
+                          self.ended + other.ended)
+
+    def __str__(self) -> str:
+        return f"{self.runs} runs in {self.trials} trials ({self.ended} trials ended by one)"
+
+
+def fault_count(extras: Iterable[Mapping[str, Any]]) -> FaultCount:
+    """The simulation faults of the trials whose cell extras are `extras` (a TrialRecord's
+    ``extra``, a TrialOutcome's)."""
+    runs = trials = ended = 0
+    for extra in extras:
+        n = int(extra.get("simulation_faults", 0))
+        runs, trials = runs + n, trials + (n > 0)
+        ended += extra.get("failure") == SIMULATION_FAULT
+    return FaultCount(runs, trials, ended)
 
 
 @dataclass
