@@ -13,11 +13,12 @@ The trials of both must be identical (checked and printed). Next to it, the mach
 parallel ceiling, measured in the same run before and after the learning: ``--ceiling-units``
 units of fixed CPU-bound work (a pure-Python loop of CEILING_LOOP iterations; the task's world
 in its start state, the arm held still, stepped CEILING_SIM_SECONDS of simulated time) done by
-1 process, then shared by 2 processes at once (the same WorkerPool), the ratio of their wall
-times (0.5 on two full cores); and the pool's ratio over that ceiling (1.0: the pool gets all
-the machine allows). The share of the generation's wall time the workers spent in trials shows
-the pool's own losses (the parent's work between generations, the last trial of a generation
-alone).
+1 process, then shared by 2 processes at once (the same WorkerPool; the same processes
+before and after, idle while the learning runs, their worlds stepped on from where the
+units before left them at rest), the ratio of their wall times (0.5 on two full cores);
+and the pool's ratio over that ceiling (1.0: the pool gets all the machine allows). The
+share of the generation's wall time the workers spent in trials shows the pool's own losses
+(the parent's work between generations, the last trial of a generation alone).
 
 warm: the sim-to-real stand-in. For each seed S: learn_offline on the nominal board
 (``--sim-budget`` trials, learner seed S + ``--sim-seed-offset``: the simulation's draws are
@@ -216,26 +217,28 @@ def ceiling_unit(job: tuple[str, float]) -> float:
     return time.process_time() - cpu0
 
 
-def ceiling(task: str, units: int, scale: float = 1.0) -> dict[str, Any]:
-    """The machine's parallel ceiling: `units` units of each kind (`scale` of their full size)
-    by 1 worker, then by 2 at once; wall [s], CPU [s] per unit and the ratio of the walls
-    (2 / 1)."""
-    out: dict[str, Any] = {}
+def ceiling_pools(task: str) -> dict[int, WorkerPool]:
+    """The ceiling's pools of 1 and of 2 workers, each worker in `task`'s start state, ready
+    (the same workers measure the ceiling before and after the learning)."""
     pools = {w: WorkerPool(w, setup_ceiling, (_spec(task),)) for w in (1, 2)}
-    try:
-        for pool in pools.values():
-            pool.wait_ready()
-        for kind in ("python", "mujoco"):
-            row: dict[str, Any] = {}
-            for w, pool in pools.items():
-                t0 = time.perf_counter()
-                cpu = pool.map(ceiling_unit, [(kind, scale)] * units)
-                row[w] = {"wall": time.perf_counter() - t0, "cpu_per_unit": float(np.mean(cpu))}
-            row["ratio"] = row[2]["wall"] / row[1]["wall"]
-            out[kind] = row
-    finally:
-        for pool in pools.values():
-            pool.close()
+    for pool in pools.values():
+        pool.wait_ready()
+    return pools
+
+
+def ceiling(pools: dict[int, WorkerPool], units: int, scale: float = 1.0) -> dict[str, Any]:
+    """The machine's parallel ceiling: `units` units of each kind (`scale` of their full size)
+    by the pool of 1 worker, then by the pool of 2 at once; wall [s], CPU [s] per unit and the
+    ratio of the walls (2 / 1)."""
+    out: dict[str, Any] = {}
+    for kind in ("python", "mujoco"):
+        row: dict[str, Any] = {}
+        for w, pool in pools.items():
+            t0 = time.perf_counter()
+            cpu = pool.map(ceiling_unit, [(kind, scale)] * units)
+            row[w] = {"wall": time.perf_counter() - t0, "cpu_per_unit": float(np.mean(cpu))}
+        row["ratio"] = row[2]["wall"] / row[1]["wall"]
+        out[kind] = row
     return out
 
 
@@ -255,10 +258,15 @@ def _print_ceiling(when: str, c: dict[str, Any], units: int, scale: float) -> No
 
 
 def speed(args: argparse.Namespace) -> None:
-    before = ceiling(args.task, args.ceiling_units, args.ceiling_scale)
-    runs = interleaved_generations(args.task, args.generations, args.population, args.seed,
-                                   args.learner, args.elite)
-    after = ceiling(args.task, args.ceiling_units, args.ceiling_scale)
+    pools = ceiling_pools(args.task)
+    try:
+        before = ceiling(pools, args.ceiling_units, args.ceiling_scale)
+        runs = interleaved_generations(args.task, args.generations, args.population,
+                                       args.seed, args.learner, args.elite)
+        after = ceiling(pools, args.ceiling_units, args.ceiling_scale)
+    finally:
+        for pool in pools.values():
+            pool.close()
     one, two = runs
     print(f"task {args.task}, {args.generations} generations of {args.population} candidates, "
           f"seed {args.seed}, {os.cpu_count()} CPUs")
