@@ -16,7 +16,7 @@ import pytest
 
 #: File name -> its tests' wall time [s], serial run at load ~5 (2 cores). A hint only.
 COST = {
-    "test_bench_quick.py": 165.0,  # every bench/*.py --quick, one after another
+    "test_bench_quick.py": 300.0,  # every bench/*.py --quick, one after another (load 7)
     "test_offline_harness.py": 130.0,
     "test_readme.py": 110.0,
     "test_sim_tasks.py": 100.0,

@@ -2,8 +2,9 @@
 
 One test per file of bench/*.py (a new benchmark is covered without editing this file), each
 run as a subprocess from an empty working directory with the package's environment. --quick is
-the benchmark's own code path on a small sample (seconds; the simulation's at most ~30 s of CPU),
-so a benchmark that no longer matches the code it measures fails here, not in `make bench`.
+the benchmark's own code path on a small sample (seconds; offline_bench, whose workers each
+build a world, about a minute of CPU), so a benchmark that no longer matches the code it
+measures fails here, not in `make bench`.
 
 A table, as the benchmarks print them (find_tables), is one of
   * markdown: a header line of at least two cells (``| a | b |``), right below it a rule with
@@ -110,6 +111,9 @@ def _results_state() -> dict[str, int]:
 def test_every_benchmark_file_is_found() -> None:
     names = {p.name for p in BENCHMARKS}
     assert {"core_bench.py", "learner_bench.py", "plan_bench.py", "sim_spread.py"} <= names
+    assert names == {p.name for p in (ROOT / "bench").iterdir() if p.suffix == ".py"}
+    missing = [p.name for p in BENCHMARKS if '"--quick"' not in p.read_text()]
+    assert missing == [], f"benchmarks without a --quick option: {missing}"
 
 
 @pytest.mark.parametrize("bench", BENCHMARKS, ids=[p.stem for p in BENCHMARKS])
