@@ -19,7 +19,11 @@ reduction "fail", counted as the worst value in the medians); the share of faile
 the learner's own seconds per trial (ask + tell). Output: a table on stdout (medians over
 seeds, the number of seeds of each row), a JSON file with every run (written after each
 finished run and each initial path) and a plot of the best-so-far curves |S_reported|/|S_0|
-over the trials (median and quartiles over seeds).
+over the trials (median and quartiles over seeds). Simulation faults (sim.fault.SimulationFault:
+a diverged physics step fails the trial with the fault's message, as the runner reports it)
+are counted, not hidden in the failed share: per run (its trials and its checkpoints' re-runs,
+``simulation_faults``), per initial path, and in the table's "faults" column (the sum over the
+row's runs; "?" when a stored run predates the count).
 
 Deterministic runs, so a protocol can be gathered over several sessions (--resume): a run is
 a function of its key (task, initial, seed, learner, its settings, budget, score kind) and
@@ -49,6 +53,12 @@ ga and bo; then the perturbed initial paths; then the other learners; then furth
         [--json learner_bench.json] [--plot learner_bench.png] [--set bo.budget=32 ...]
         [--resume [--accept-code-change] [--replace bo ...]]
     python bench/learner_bench.py --summarise learner_bench.json   # table + plot of a (partial) run
+    python bench/learner_bench.py --quick   # the same protocol on a small sample (QUICK)
+
+``--quick``: the code path above on QUICK's sample (one task, own initial path, one seed, ga
+and bo with small generations, a QUICK budget and one checkpoint at its end), its JSON and plot
+in a temporary directory removed at the end: it reads and writes nothing else (bench/results/
+is not touched) and starts a new file (no --resume), so it runs whatever the code.
 """
 
 from __future__ import annotations
@@ -64,6 +74,7 @@ import os
 import platform
 import re
 import subprocess
+import tempfile
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path as FsPath
@@ -82,7 +93,8 @@ from harness_learning.learning.learners import (
     make_learner,
 )
 from harness_learning.learning.learners.box import BoxSpace
-from harness_learning.sim import World, load_board_config
+from harness_learning.learning.memory import SIMULATION_FAULT
+from harness_learning.sim import SimulationFault, World, load_board_config
 from harness_learning.sim.offline.pool import WorkerPool
 from harness_learning.sim.runner import PACKAGE_ROOT, Runner
 from harness_learning.tasks.path import Path
@@ -106,6 +118,10 @@ PERTURB_TRIES = 20  # perturbed paths drawn at most until one inserts
 EVAL_NOISE = 10_000_000  # noise seeds of the evaluation re-runs start here
 NO_SATURATION = 10**6  # saturation_generations of every run: learners stop on their budget
 INITIALS = ("own", "perturbed")
+#: --quick's sample: what it sets unless given on the command line ("set": --set's items)
+QUICK: dict[str, Any] = {"tasks": ["spc1"], "seeds": [0], "initial": ["own"],
+                         "learners": ["ga", "bo"], "budget": 2, "checkpoints": [2],
+                         "set": ["ga.population=2", "ga.elite=1", "bo.batch=2"]}
 PRIORITY_LEARNERS = ("ga", "bo")  # run first: the thesis' method and the candidate default
 PRIORITY_SEEDS = 5  # the first this many seeds (of --seeds) run before any further one
 
@@ -161,32 +177,47 @@ def _waypoint_samples(result: Any, path: Path, n_r: int) -> np.ndarray | None:
 
 
 def run_trial(task_name: str, path: Path, score_kind: str, noise_seed: int) -> TrialResult:
-    """One trial in this process' world: run, release, check the clip, score."""
+    """One trial in this process' world: run, release, check the clip, score. A simulation
+    fault (in the motion or while the bundle settles) fails it with the fault's message
+    (is_fault); the next trial's start state re-arms the world."""
     run = runner()
     task = run.task(task_name)
     extra = ({"noise_seed": noise_seed}
              if "noise_seed" in inspect.signature(run.run_task).parameters else {})
     t0 = time.perf_counter()
     result = run.run_task(task_name, path.positions, **extra)
-    inserted = bool(result.success) and _inserted(run, task)
-    ok = bool(result.success) and inserted
-    score, penalties = scoring.trial_score(result.success, inserted, result.forces, score_kind)
+    success, message = bool(result.success), result.message
+    try:
+        inserted = success and _inserted(run, task)
+    except SimulationFault as fault:
+        success, inserted, message = False, False, str(fault)
+    ok = success and inserted
+    score, penalties = scoring.trial_score(success, inserted, result.forces, score_kind)
     forces = np.asarray(result.forces, dtype=float) if ok else np.zeros(0)
-    message = result.message or ("" if inserted else "not inserted")
-    return TrialResult(path, bool(result.success), inserted, forces, score, penalties,
+    message = message or ("" if inserted else "not inserted")
+    return TrialResult(path, success, inserted, forces, score, penalties,
                        _waypoint_samples(result, path, forces.size), float(result.duration),
                        message, {"trial": time.perf_counter() - t0})
 
 
-def evaluate(task_name: str, path: Path, score_kind: str, noise_seed: int) -> list[float]:
-    """Scores of RERUNS runs of path (FAILURE_SCORE for a failed run)."""
-    return [run_trial(task_name, path, score_kind, noise_seed + k).score for k in range(RERUNS)]
+def is_fault(message: str) -> bool:
+    """Whether a trial's message (a TrialResult's, or a run's ``told`` one) is a simulation
+    fault's."""
+    return message.startswith(SIMULATION_FAULT)
+
+
+def evaluate(task_name: str, path: Path, score_kind: str,
+             noise_seed: int) -> tuple[list[float], int]:
+    """Scores of RERUNS runs of path (FAILURE_SCORE for a failed run) and how many of the
+    runs a simulation fault ended."""
+    results = [run_trial(task_name, path, score_kind, noise_seed + k) for k in range(RERUNS)]
+    return [r.score for r in results], sum(is_fault(r.message) for r in results)
 
 
 def initial_path(job: dict[str, Any]) -> dict[str, Any]:
     """Phase 1: the (task, initial, seed)'s starting path and its score over RERUNS runs."""
     task = runner().task(job["task"])
-    path, tries = task.initial_path, 0
+    path, tries, faults = task.initial_path, 0, 0
     if job["initial"] == "perturbed":
         space = BoxSpace(path)
         rng = np.random.default_rng([job["seed"], 7919])
@@ -197,13 +228,17 @@ def initial_path(job: dict[str, Any]) -> dict[str, Any]:
                 offset = rng.uniform(-PERTURB_SHARE, PERTURB_SHARE, 3) * wp.bound
                 candidate = candidate.moved(i, np.clip(np.asarray(wp.position) + offset,
                                                        wp.lower, wp.upper))
-            if run_trial(job["task"], candidate, job["score_kind"], EVAL_NOISE - tries).ok:
+            tried = run_trial(job["task"], candidate, job["score_kind"], EVAL_NOISE - tries)
+            faults += is_fault(tried.message)
+            if tried.ok:
                 path = candidate
                 break
         else:
-            return {**job, "path": None, "tries": tries, "scores": []}
-    scores = evaluate(job["task"], path, job["score_kind"], EVAL_NOISE + 1000 * job["seed"])
-    return {**job, "path": path.to_dict(), "tries": tries, "scores": scores}
+            return {**job, "path": None, "tries": tries, "scores": [],
+                    "simulation_faults": faults}
+    scores, more = evaluate(job["task"], path, job["score_kind"], EVAL_NOISE + 1000 * job["seed"])
+    return {**job, "path": path.to_dict(), "tries": tries, "scores": scores,
+            "simulation_faults": faults + more}
 
 
 def learn(job: dict[str, Any]) -> dict[str, Any]:
@@ -231,11 +266,14 @@ def learn(job: dict[str, Any]) -> dict[str, Any]:
             own += time.perf_counter() - t
             best = learner.result
             curve.append(abs(best.mean_score) / s0 if best else 1.0)
-            if learner.trials in CHECKPOINTS and stop_after is None:
+            if learner.trials in job.get("checkpoints", CHECKPOINTS) and stop_after is None:
                 checkpoints[str(learner.trials)] = _checkpoint(job, best, s0)
             t = time.perf_counter()
+    faults = sum(is_fault(message) for _, _, message in told) \
+        + sum(c.get("simulation_faults", 0) for c in checkpoints.values())
     return {key: job[key] for key in (*KEY_FIELDS, "config", "code")} | {
         "s0": s0, "trials": learner.trials, "failed_share": failed / max(learner.trials, 1),
+        "simulation_faults": faults,
         "wall_per_trial": wall / max(learner.trials, 1),
         "learner_per_trial": own / max(learner.trials, 1), "curve": curve, "told": told,
         "checkpoints": checkpoints, "events": getattr(learner, "events", None)
@@ -244,13 +282,14 @@ def learn(job: dict[str, Any]) -> dict[str, Any]:
 
 def _checkpoint(job: dict[str, Any], best: Any, s0: float) -> dict[str, Any]:
     if best is None:
-        return {"reduction": None, "scores": [], "runs": 0, "why": "no successful path"}
-    scores = evaluate(job["task"], best.path, job["score_kind"],
-                      EVAL_NOISE + 100_000 + 1000 * job["seed"])
+        return {"reduction": None, "scores": [], "runs": 0, "why": "no successful path",
+                "simulation_faults": 0}
+    scores, faults = evaluate(job["task"], best.path, job["score_kind"],
+                              EVAL_NOISE + 100_000 + 1000 * job["seed"])
     ok = all(s > scoring.FAILURE_SCORE for s in scores)
     return {"reduction": 1.0 - float(np.mean(np.abs(scores))) / s0 if ok else None,
             "scores": scores, "runs": best.runs, "reported": best.mean_score,
-            "path": best.path.to_dict()}
+            "path": best.path.to_dict(), "simulation_faults": faults}
 
 
 # --- jobs and resuming ---------------------------------------------------------------------
@@ -501,9 +540,10 @@ def labels(runs: Sequence[Mapping[str, Any]]) -> list[str]:
     return out
 
 
-def summarise(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def summarise(runs: list[dict[str, Any]],
+              checkpoints: Sequence[int] = CHECKPOINTS) -> list[dict[str, Any]]:
     """One row per (task, initial, learner variant): medians over its seeds (``seeds``: how
-    many, ``seed_list``: which)."""
+    many, ``seed_list``: which), the reductions at `checkpoints` [trials]."""
     rows = []
     names = labels(runs)
     groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
@@ -515,7 +555,7 @@ def summarise(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
                                "seed_list": sorted(int(r["seed"]) for r in group),
                                "budget": int(group[0]["budget"]),
                                "settings": group[0]["settings"]}
-        for c in CHECKPOINTS:
+        for c in checkpoints:
             values = [r["checkpoints"][str(c)]["reduction"] for r in group
                       if str(c) in r["checkpoints"]]
             row[f"reduction_{c}"] = _median(values) if values else "n/a"
@@ -523,29 +563,39 @@ def summarise(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
         row["failed_share"] = float(np.median([r["failed_share"] for r in group]))
         row["wall_per_trial"] = float(np.median([r["wall_per_trial"] for r in group]))
         row["learner_per_trial"] = float(np.median([r["learner_per_trial"] for r in group]))
+        counted = [r["simulation_faults"] for r in group if "simulation_faults" in r]
+        row["simulation_faults"] = sum(counted) if len(counted) == len(group) else None
         rows.append(row)
     return rows
 
 
-def print_table(rows: list[dict[str, Any]]) -> None:
+def print_table(rows: list[dict[str, Any]], checkpoints: Sequence[int] = CHECKPOINTS) -> None:
+    """The summary rows as an aligned table: a header, a rule, a line per row."""
     def cell(v: Any) -> str:
         return v if isinstance(v, str) else "fail" if v is None else f"{100 * v:6.1f} %"
     head = (f"{'task':6} {'initial':9} {'learner':8} {'seeds':>5} "
-            + " ".join(f"{'red@' + str(c):>9}" for c in CHECKPOINTS)
-            + f" {'failed':>7} {'s/trial':>8} {'learner s':>9}")
+            + " ".join(f"{'red@' + str(c):>9}" for c in checkpoints)
+            + f" {'failed':>7} {'s/trial':>8} {'learner s':>9} {'faults':>6}")
     print(head)
     print("-" * len(head))
     for r in rows:
         print(f"{r['task']:6} {r['initial']:9} {r['learner']:8} {r['seeds']:5d} "
-              + " ".join(f"{cell(r[f'reduction_{c}']):>9}" for c in CHECKPOINTS)
+              + " ".join(f"{cell(r[f'reduction_{c}']):>9}" for c in checkpoints)
               + f" {100 * r['failed_share']:6.1f}% {r['wall_per_trial']:8.2f} "
-              f"{r['learner_per_trial']:9.3f}")
+              f"{r['learner_per_trial']:9.3f} {faults_cell(r.get('simulation_faults')):>6}")
     variants = {r["learner"]: r for r in rows if "#" in r["learner"]}
     for name, r in sorted(variants.items()):
         print(f"{name}: budget {r['budget']}, settings "
               f"{json.dumps(r['settings'], sort_keys=True)}")
     print("seeds: how many seeds each row's medians are over; fail: the median is a failed "
-          "re-run of the best path")
+          "re-run of the best path; faults: runs a simulation fault ended (trials and "
+          "checkpoint re-runs, summed over the row's runs; ?: a run stored before they were "
+          "counted), also in the failed share")
+
+
+def faults_cell(faults: int | None) -> str:
+    """A row's simulation faults as the table shows them (None: not counted)."""
+    return "?" if faults is None else str(faults)
 
 
 PLOT_TOP = 3.0  # [|S| / initial |S|] top of the curves' axis: a first generation far worse
@@ -642,8 +692,17 @@ def main() -> None:
                     help="only print the table and plot the curves of an earlier (partial) run")
     ap.add_argument("--set", nargs="*", default=[], metavar="LEARNER.KEY=VALUE",
                     help="change a learner's setting, e.g. bo.budget=32")
-    ap.add_argument("--json", default="learner_bench.json")
-    ap.add_argument("--plot", default="learner_bench.png")
+    ap.add_argument("--json", default=None,
+                    help="the results file (default learner_bench.json; with --quick: in a "
+                    "temporary directory)")
+    ap.add_argument("--plot", default=None,
+                    help="the curves (default learner_bench.png; with --quick: in a temporary "
+                    "directory)")
+    ap.add_argument("--quick", action="store_true",
+                    help="the same protocol on a small sample: " + ", ".join(
+                        f"--{k} {' '.join(map(str, v)) if isinstance(v, list) else v}"
+                        for k, v in QUICK.items()) + "; nothing written outside a removed "
+                    "temporary directory")
     ap.add_argument("--resume", action="store_true",
                     help="continue the --json file (made with the same code): keep its runs and "
                          "initial paths, run only the missing ones")
@@ -661,11 +720,38 @@ def main() -> None:
     if args.replace and not args.resume:
         raise SystemExit("--replace needs --resume: it changes an existing --json file")
     if args.summarise:
-        runs = json.loads(FsPath(args.summarise).read_text())["runs"]
-        print_table(summarise(runs))
-        plot(runs, args.plot)
-        print(f"{len(runs)} runs of {args.summarise}; wrote {args.plot}")
+        stored = json.loads(FsPath(args.summarise).read_text())
+        runs = stored["runs"]
+        print_table(summarise(runs, _checkpoints(stored)), _checkpoints(stored))
+        plot(runs, args.plot or "learner_bench.png")
+        print(f"{len(runs)} runs of {args.summarise}; wrote {args.plot or 'learner_bench.png'}")
         return
+    if not args.quick:
+        run_protocol(args, args.json or "learner_bench.json", args.plot or "learner_bench.png",
+                     CHECKPOINTS)
+        return
+    if args.resume:
+        raise SystemExit("--quick starts a new file in a temporary directory: no --resume")
+    for key, value in QUICK.items():
+        if key != "checkpoints" and getattr(args, key) == ap.get_default(key):
+            setattr(args, key, value)
+    with tempfile.TemporaryDirectory(prefix="learner_bench_quick_") as tmp:
+        run_protocol(args, args.json or f"{tmp}/learner_bench.json",
+                     args.plot or f"{tmp}/learner_bench.png", QUICK["checkpoints"])
+
+
+def _checkpoints(stored: Mapping[str, Any]) -> list[int]:
+    """The checkpoints [trials] a stored file's protocol names (CHECKPOINTS if none)."""
+    return list(stored.get("protocol", {}).get("checkpoints", CHECKPOINTS))
+
+
+def run_protocol(args: argparse.Namespace, json_file: str, plot_file: str,
+                 checkpoints: Sequence[int]) -> None:
+    """The protocol's runs (module docstring) of the parsed arguments, stored in `json_file`
+    (continued with --resume), the curves plotted to `plot_file`, the best paths re-run at
+    `checkpoints` [trials]."""
+    args.json, args.plot = json_file, plot_file
+    protocol = {**PROTOCOL, "checkpoints": list(checkpoints)}
     base = load_learner_config(PACKAGE_ROOT / "config" / "learner.yaml").to_dict()
     for item in args.set:
         name, _, value = item.partition("=")
@@ -686,7 +772,7 @@ def main() -> None:
                "started": time.time(), "runs_before": len(runs), "code": code["hash"],
                "replaced": dropped}
     meta = {**{k: v for k, v in old.items() if k not in ("summary", "runs")},
-            "code": code, "protocol": PROTOCOL, "score_kind": base["score_kind"],
+            "code": code, "protocol": protocol, "score_kind": base["score_kind"],
             "learners": LEARNERS, "sessions": [*old.get("sessions", []), session]}
     meta.setdefault("commit", session["commit"])  # of the first session
     meta.setdefault("started", session["started"])
@@ -739,7 +825,7 @@ def main() -> None:
                                                 for x in start["scores"]):
                 continue
             learn_jobs.append({**j, "path": start["path"], "initial_scores": start["scores"],
-                               "code": code["hash"]})
+                               "code": code["hash"], "checkpoints": list(checkpoints)})
         unusable = sorted({start_key(j) for j in jobs} - {start_key(j) for j in learn_jobs})
         for key in unusable:
             s = by_key[key]
@@ -751,13 +837,20 @@ def main() -> None:
             print(f"[{time.perf_counter() - t0:7.0f} s] {run['task']} {run['initial']} "
                   f"seed {run['seed']} {run['learner']}: "
                   + ", ".join(f"{c}: {v['reduction']}" for c, v in run["checkpoints"].items())
-                  + f", failed {run['failed_share']:.2f}", flush=True)
+                  + f", failed {run['failed_share']:.2f}, simulation faults "
+                  f"{run['simulation_faults']}", flush=True)
             _write(args.json, meta, runs)
     session["wall_seconds"] = time.perf_counter() - t0
+    counted = [s.get("simulation_faults") for s in starts]
+    print("simulation faults of the initial paths' runs: "
+          + (f"{sum(counted)}" if None not in counted else
+             f"{sum(c for c in counted if c is not None)} in "
+             f"{sum(c is not None for c in counted)} of {len(starts)} (the others stored "
+             "before they were counted)"), flush=True)
     session["machine"]["load_end"] = os.getloadavg()
     session["runs_added"] = len(runs) - session["runs_before"]
     rows = _write(args.json, meta, runs)
-    print_table(rows)
+    print_table(rows, checkpoints)
     if runs:
         plot(runs, args.plot)
     print(f"wrote {args.json} ({len(runs)} runs, {session['runs_added']} new) and {args.plot} "
@@ -765,7 +858,7 @@ def main() -> None:
 
 
 def _write(filename: str, meta: dict[str, Any], runs: list[dict[str, Any]]) -> list[Any]:
-    rows = summarise(runs)
+    rows = summarise(runs, meta["protocol"]["checkpoints"])
     tmp = FsPath(f"{filename}.tmp")
     tmp.write_text(json.dumps({**meta, "summary": rows, "runs": runs}, indent=1))
     tmp.replace(filename)
