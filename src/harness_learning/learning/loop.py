@@ -47,6 +47,10 @@ class TrialOutcome:
     message:        why the trial failed ("" on success).
     timing:         wall-clock laps [s] of the cell, e.g. {"execute": 3.1, "restore": 1.2}.
     extra:          JSON fields for the trial's line in trials.jsonl (e.g. "bias", "bag").
+    failure_time:   [s] from the trajectory's start at which the trial failed: the motion's
+                    stop (force limit, fault) or, not inserted, its end; None on success or
+                    when not known (the failure's kind comes from success, insertion and
+                    message: learners.base.failure_kind_of).
     """
 
     success: bool
@@ -57,6 +61,7 @@ class TrialOutcome:
     message: str = ""
     timing: dict[str, float] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
+    failure_time: float | None = None
 
 
 @dataclass(frozen=True)
@@ -113,7 +118,9 @@ def trial_result(path: Path, outcome: TrialOutcome, score_kind: str) -> TrialRes
     return TrialResult(path=path, success=success, insertion=bool(outcome.insertion),
                        forces=forces, score=score, penalties=penalties,
                        waypoint_samples=samples, duration=float(outcome.duration),
-                       message=outcome.message, timing=dict(outcome.timing))
+                       message=outcome.message, timing=dict(outcome.timing),
+                       failure_time=(None if success and outcome.insertion
+                                     else outcome.failure_time))
 
 
 def start_learner(memory: RunMemory, task: Task, config: LearnerConfig, resume: bool,

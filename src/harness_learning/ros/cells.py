@@ -110,6 +110,18 @@ def result_extras(result: Any, n_points: int) -> tuple[np.ndarray | None, dict[s
     return times, extra
 
 
+def trial_failure_time(result: Any, success: bool, inserted: bool) -> float | None:
+    """[s] from the trajectory's start at which a trial failed, None on success or without a
+    result. ExecutePath's result carries no stop time of its own: its duration is the time
+    from the first command to the end of the goal, which for a stopped motion (force limit,
+    fault) is when the server's monitor saw the stop (at most one monitor period after the
+    wrench that tripped it) and for a motion that ran to the end but did not insert is its
+    end."""
+    if result is None or (success and inserted):
+        return None
+    return float(result.duration)
+
+
 class StraightTransit:
     """Transit moves by ExecutePath only."""
 
@@ -269,7 +281,8 @@ class RosCell(ABC):
         return TrialOutcome(success=success, insertion=inserted,
                             forces=np.asarray(result.forces if success else [], dtype=float),
                             duration=0.0 if result is None else float(result.duration),
-                            waypoint_times=times, message=message, extra=extra | result_extra)
+                            waypoint_times=times, message=message, extra=extra | result_extra,
+                            failure_time=trial_failure_time(result, success, inserted))
 
     def _execute(self, path: hl_path.Path, trial_index: int, clock: TrialClock) -> Any:
         """ExecutePath of `path`, run again after a stream fault (retry_on) and, once, after

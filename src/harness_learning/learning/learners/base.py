@@ -26,12 +26,88 @@ from typing import Any
 import numpy as np
 
 from harness_learning.learning.learners.config import LearnerConfig
-from harness_learning.learning.scoring import FAILURE_SCORE, saturated
+from harness_learning.learning.scoring import (
+    FAILURE_SCORE,
+    saturated,
+    waypoint_samples_from_length,
+)
 from harness_learning.tasks.path import Path
 
 __all__ = [
-    "FAILURE_SCORE", "Learner", "LearnerResult", "TrialResult", "rng_from_state", "rng_state",
+    "FAILURE_KINDS", "FAILURE_SCORE", "FORCE_LIMIT_TEXT", "Learner", "LearnerResult",
+    "SegmentForces", "TrialResult", "failure_kind_of", "path_fraction_at", "rng_from_state",
+    "rng_state",
 ]
+
+#: A trial's failure kinds: "" (no failure), a force-limit stop, a motion that ended but left
+#: the cable out of the clip, any other failure (unreachable goal, timeout, sensor fault, ...).
+FAILURE_KINDS = ("", "force_limit", "not_inserted", "other")
+#: The words of the force recorder's stop message (execution.force_recording.ForceRecorder.add:
+#: "force limit exceeded: F N > limit N"), on the robot and in the simulator alike.
+FORCE_LIMIT_TEXT = "force limit exceeded"
+
+
+def failure_kind_of(success: bool, insertion: bool, message: str) -> str:
+    """The FAILURE_KINDS entry of a trial: "" when it moved to the end and inserted, else
+    "force_limit" when its message holds FORCE_LIMIT_TEXT, "not_inserted" when the motion
+    succeeded, "other" otherwise."""
+    if success and insertion:
+        return ""
+    if FORCE_LIMIT_TEXT in message:
+        return "force_limit"
+    return "not_inserted" if success else "other"
+
+
+def path_fraction_at(path: Path, time: float) -> float:
+    """Share of the path's polyline length [0, 1] travelled after ``time`` [s] from the
+    trajectory's start at the path's constant speed [m/s] (an estimate: the planner ramps the
+    speed up and down, so early in the motion the arm is a little behind it)."""
+    length = path.length
+    if not length > 0.0 or not path.speed > 0.0:
+        return 0.0
+    return float(min(1.0, max(0.0, float(time) * path.speed / length)))
+
+
+@dataclass(frozen=True)
+class SegmentForces:
+    """The force profile split by waypoint segment: segment k runs from the sample at which
+    the trajectory passes point k to the one before point k + 1's (the last one to the end).
+
+    counts (N_p − 1,) samples in each segment; mean, rms, peak (N_p − 1,) [N] the mean, root
+    mean square and largest contact force of its samples (0 for an empty segment).
+    """
+
+    counts: np.ndarray
+    mean: np.ndarray
+    rms: np.ndarray
+    peak: np.ndarray
+
+    @classmethod
+    def of(cls, forces: np.ndarray, waypoint_samples: np.ndarray) -> SegmentForces:
+        """Split forces (N_r,) [N] at waypoint_samples (N_p,) (sample index of each point)."""
+        forces = np.asarray(forces, dtype=float).reshape(-1)
+        edges = np.clip(np.asarray(waypoint_samples, dtype=int).reshape(-1), 0, forces.size)
+        edges = np.maximum.accumulate(edges)
+        n = max(edges.size - 1, 0)
+        stops = edges[1:].copy()
+        if n:
+            stops[-1] = forces.size  # the last segment holds the last point's sample
+        counts, mean, rms, peak = (np.zeros(n, dtype=int), np.zeros(n), np.zeros(n), np.zeros(n))
+        for k in range(n):
+            seg = forces[edges[k]: stops[k]]
+            counts[k] = seg.size
+            if seg.size:
+                mean[k], rms[k], peak[k] = seg.mean(), np.sqrt(np.mean(seg * seg)), seg.max()
+        return cls(counts, mean, rms, peak)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"counts": self.counts.tolist(), "mean": self.mean.tolist(),
+                "rms": self.rms.tolist(), "peak": self.peak.tolist()}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> SegmentForces:
+        return cls(np.asarray(d["counts"], dtype=int), np.asarray(d["mean"], dtype=float),
+                   np.asarray(d["rms"], dtype=float), np.asarray(d["peak"], dtype=float))
 
 
 @dataclass
@@ -48,6 +124,18 @@ class TrialResult:
     duration:         execution time of the path [s] (ExecutePath result.duration).
     message:          why the trial failed ("" on success).
     timing:           free-form wall-clock timings [s], e.g. {"trial": 31.2, "overhead": 0.05}.
+    failure_kind:     FAILURE_KINDS entry ("" on success; None: from success, insertion and
+                      message, :func:`failure_kind_of`).
+    failure_time:     [s] from the trajectory's start at which the trial failed: where the
+                      motion was stopped (force limit, fault) or, not inserted, its end (its
+                      duration); None on success or when the cell did not say.
+    failure_fraction: share [0, 1] of the path's length travelled at failure_time
+                      (:func:`path_fraction_at`; None: derived from failure_time; stays None
+                      when that is None).
+    segments:         the force profile split by waypoint segment (:class:`SegmentForces`,
+                      at waypoint_samples, else at the samples estimated from the path length);
+                      None on failure (no forces). Derived from forces and waypoint_samples
+                      (so not written by to_dict: a trial line's forces give it back).
     """
 
     path: Path
@@ -60,6 +148,10 @@ class TrialResult:
     duration: float = 0.0
     message: str = ""
     timing: dict[str, float] = field(default_factory=dict)
+    failure_kind: str | None = None
+    failure_time: float | None = None
+    failure_fraction: float | None = None
+    segments: SegmentForces | None = None
 
     def __post_init__(self) -> None:
         self.forces = np.asarray(self.forces, dtype=float).reshape(-1)
@@ -70,6 +162,21 @@ class TrialResult:
                 raise ValueError(f"waypoint_samples has {self.waypoint_samples.size} entries, "
                                  f"the path {len(self.path)} points")
         self.score = float(self.score)
+        if self.failure_kind is None:
+            self.failure_kind = failure_kind_of(self.success, self.insertion, self.message)
+        if self.failure_kind not in FAILURE_KINDS:
+            raise ValueError(f"failure_kind {self.failure_kind!r} unknown "
+                             f"(known: {', '.join(repr(k) for k in FAILURE_KINDS)})")
+        if self.failure_time is not None:
+            self.failure_time = float(self.failure_time)
+            if self.failure_fraction is None:
+                self.failure_fraction = path_fraction_at(self.path, self.failure_time)
+        if self.failure_fraction is not None:
+            self.failure_fraction = float(self.failure_fraction)
+        if self.segments is None and self.forces.size and len(self.path) > 1:
+            samples = (self.waypoint_samples if self.waypoint_samples is not None
+                       else waypoint_samples_from_length(self.path, self.forces.size))
+            self.segments = SegmentForces.of(self.forces, samples)
 
     @property
     def ok(self) -> bool:
@@ -90,6 +197,9 @@ class TrialResult:
             "duration": float(self.duration),
             "message": self.message,
             "timing": dict(self.timing),
+            "failure_kind": self.failure_kind,
+            "failure_time": self.failure_time,
+            "failure_fraction": self.failure_fraction,
         }
         if with_penalties:
             d["penalties"] = self.penalties.tolist()
@@ -108,6 +218,9 @@ class TrialResult:
             duration=float(d.get("duration", 0.0)),
             message=str(d.get("message", "")),
             timing=dict(d.get("timing", {})),
+            failure_kind=d.get("failure_kind"),  # absent in older trials.jsonl: derived
+            failure_time=d.get("failure_time"),
+            failure_fraction=d.get("failure_fraction"),
         )
 
 

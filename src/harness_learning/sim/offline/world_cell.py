@@ -211,7 +211,11 @@ def world_trial(job: TrialJob) -> TrialOutcome:
         forces=np.asarray(result.forces if result.success else [], dtype=float),
         duration=float(result.duration),
         waypoint_times=times if times.size == len(job.positions) and result.success else None,
-        message=run.message, timing=laps, extra=extra)
+        message=run.message,
+        # the runner's duration: the stop's sample time after a force-limit or other stop,
+        # the motion's end when it ran to the end (then not inserted)
+        failure_time=None if result.success and run.inserted else float(result.duration),
+        timing=laps, extra=extra)
 
 
 class WorldCell:
