@@ -5,8 +5,10 @@ trust-region BO (learn_integration_bo.test).
 
 Parameters: ~run_dir; ~trials: the trials of the run (its budget); ~learner: the kind the run
 must have learned with (learn.launch's learner:=); ~population: paths per generation (the
-GA's population, bo's batch), checked against the checkpoint's learner config; ~task_file;
-~evaluation_runs: the run's evaluation_runs (0: no evaluation.jsonl).
+GA's population, bo's and profile's batch), checked against the checkpoint's learner config;
+~first_generation: the trials of generation 0 (default ~population; the profile learner's is
+the initial path alone: 1); ~task_file; ~evaluation_runs: the run's evaluation_runs (0: no
+evaluation.jsonl).
 
 Waits (wall clock) until the supervisor has written its report, then checks every line of
 trials.jsonl, the checkpoint (a learner that resumes from it), best_path.yaml, the report
@@ -30,6 +32,7 @@ from harness_learning.tasks.path import load_task
 WAIT = 380.0  # [s] wall time for the whole run
 FIELDS = {"trial", "generation", "score_kind", "wall_time", "path", "success", "insertion",
           "forces", "score", "waypoint_samples", "duration", "message", "timing",
+          "failure_kind", "failure_time", "failure_fraction",
           "bias"}  # bias: the sensor tare of the trial (ExecutePath result.bias)
 
 
@@ -41,6 +44,7 @@ class LearnIntegrationTest(unittest.TestCase):
         cls.n_trials = int(rospy.get_param("~trials"))
         cls.population = int(rospy.get_param("~population"))
         cls.kind = str(rospy.get_param("~learner"))
+        cls.first_generation = int(rospy.get_param("~first_generation", cls.population))
         cls.task = load_task(rospy.get_param("~task_file"))
         cls.evaluation_runs = int(rospy.get_param("~evaluation_runs", 0))
         deadline = time.monotonic() + WAIT
@@ -53,12 +57,19 @@ class LearnIntegrationTest(unittest.TestCase):
                      .splitlines()]
         cls.checkpoint = json.loads((cls.run_dir / "checkpoint.json").read_text())
 
+    def generation_of(self, k):
+        """The generation of trial k (0-based): generation 0 holds first_generation trials,
+        every later one population."""
+        if k < self.first_generation:
+            return 0
+        return 1 + (k - self.first_generation) // self.population
+
     def test_trials_jsonl_has_one_complete_line_per_trial_of_two_generations(self):
         self.assertEqual(len(self.lines), self.n_trials)
         for k, line in enumerate(self.lines):
             self.assertEqual(set(line) - {"penalties"}, FIELDS, f"line {k}")
             self.assertEqual(line["trial"], k)
-            self.assertEqual(line["generation"], k // self.population)
+            self.assertEqual(line["generation"], self.generation_of(k))
             self.assertEqual(line["score_kind"], "peak_mean_variance")
             if line["success"] and line["insertion"]:
                 self.assertEqual(len(line["forces"]), 1000)
@@ -89,11 +100,11 @@ class LearnIntegrationTest(unittest.TestCase):
         self.assertEqual(self.checkpoint["trials"], self.n_trials)
         learner = from_state(self.checkpoint["learner"])
         self.assertEqual(learner.kind, self.kind)
-        per_generation = "batch" if self.kind == "bo" else "population"
+        per_generation = "batch" if self.kind in ("bo", "profile") else "population"
         self.assertEqual(getattr(learner.config, per_generation), self.population)
         self.assertEqual(learner.config.budget, self.n_trials)
         self.assertEqual(learner.trials, self.n_trials)
-        self.assertEqual(learner.generation, self.n_trials // self.population)
+        self.assertEqual(learner.generation, self.generation_of(self.n_trials))
         self.assertEqual(len(learner.ask()), self.population)
         best = learner.result
         self.assertIsNotNone(best)

@@ -62,12 +62,12 @@ class WarmStart:
         return None if self.source_step is None else self.source_step * self.factor
 
     def config(self, config: LearnerConfig, path: Path | None = None) -> LearnerConfig:
-        """`config` with the warm step (when there is one): ``step`` [m], or for the BO
-        learner ``trust_region`` (step / mean box half-side of `path`, default the warm
-        path, at most 1)."""
+        """`config` with the warm step (when there is one): ``step`` [m], or for the BO and
+        the profile learner ``trust_region`` (step / mean box half-side of `path`, default
+        the warm path, at most 1)."""
         if self.step is None:
             return config
-        if config.kind == "bo":
+        if config.kind in ("bo", "profile"):
             mean_bound = float(BoxSpace(path or self.path).bounds.mean())
             return replace(config, trust_region=min(1.0, self.step / mean_bound))
         return replace(config, step=self.step)
@@ -101,8 +101,8 @@ def path_shape_differences(source: Path, target: Path) -> list[str]:
 
 
 def adaptive_step(state: Mapping[str, Any], initial_path: Path) -> float | None:
-    """[m] the learner state's final adaptive step (CMA-ES σ, BO trust-region half-side),
-    None for a learner without one."""
+    """[m] the learner state's final adaptive step (CMA-ES σ, BO trust-region half-side, the
+    profile learner's mean half-side over its waypoints), None for a learner without one."""
     mean_bound = float(BoxSpace(initial_path).bounds.mean())
     kind = state.get("kind")
     if kind == "cmaes":
@@ -111,6 +111,8 @@ def adaptive_step(state: Mapping[str, Any], initial_path: Path) -> float | None:
         return float(es.sigma) * mean_bound
     if kind == "bo":
         return float(state["length"]) * mean_bound
+    if kind == "profile":
+        return float(np.mean(state["lengths"])) * mean_bound
     return None
 
 

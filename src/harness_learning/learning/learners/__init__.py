@@ -14,12 +14,13 @@ from harness_learning.learning.learners.base import Learner, LearnerResult, Tria
 from harness_learning.learning.learners.bo import TrustRegionLearner
 from harness_learning.learning.learners.config import LearnerConfig, load_learner_config
 from harness_learning.learning.learners.ga import GeneticLearner
+from harness_learning.learning.learners.profile import ProfileLearner
 from harness_learning.learning.learners.random_search import RandomSearchLearner
 from harness_learning.tasks.path import Path
 
 __all__ = [
-    "GeneticLearner", "Learner", "LearnerConfig", "LearnerResult", "RandomSearchLearner",
-    "TrialResult", "TrustRegionLearner",
+    "GeneticLearner", "Learner", "LearnerConfig", "LearnerResult", "ProfileLearner",
+    "RandomSearchLearner", "TrialResult", "TrustRegionLearner",
     "from_state", "load_learner_config", "make_learner",
 ]
 
@@ -30,6 +31,7 @@ def _kinds() -> dict[str, type[Learner]]:
 
     kinds["cmaes"] = CmaesLearner
     kinds["bo"] = TrustRegionLearner
+    kinds["profile"] = ProfileLearner
     kinds["random"] = RandomSearchLearner
     return kinds
 

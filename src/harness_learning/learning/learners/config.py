@@ -12,7 +12,7 @@ import yaml
 
 from harness_learning.learning.scoring import check_kind
 
-LEARNER_KINDS = ("ga", "cmaes", "bo", "random")
+LEARNER_KINDS = ("ga", "cmaes", "bo", "profile", "random")
 _QUOTE = 200  # characters of a bad value quoted in an error
 
 
@@ -24,12 +24,13 @@ def _q(v: Any) -> str:
 
 @dataclass(frozen=True)
 class LearnerConfig:
-    """kind: "ga", "cmaes", "bo" or "random"; population: paths per generation (ga, cmaes,
-    random); elite: best
+    """kind: "ga", "cmaes", "bo", "profile" or "random"; population: paths per generation
+    (ga, cmaes, random); elite: best
     paths kept and re-executed (ga); step [m]: largest change of one coordinate per mutation
-    (ga) or initial sigma (cmaes); batch: paths per generation (bo), of which at most
+    (ga) or initial sigma (cmaes); batch: paths per generation (bo, profile), of which at most
     ``reruns`` re-run the best paths; trust_region: initial half-side of bo's trust region
-    as a share of each box's half-side (1: the whole box around the path); score_kind:
+    (profile: of each waypoint's) as a share of each box's half-side (1: the whole box around
+    the path); score_kind:
     DESIGN §8 name; saturation_epsilon (relative) and saturation_generations (G): stop when
     the best mean score improves less than ε·|S| over G generations; budget: largest number
     of trials; seed: of the random source."""
