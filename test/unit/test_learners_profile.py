@@ -225,3 +225,37 @@ def test_a_single_run_is_reported_only_when_the_noise_cannot_explain_its_lead():
     assert learner.result.path == big and learner.result.runs == 1
     assert small not in learner.ask() and big not in learner.ask()  # big: confirmed; small:
     # it does not beat the reported best
+
+
+def test_the_loop_checkpoints_it_after_every_tell_and_a_resume_asks_what_it_would(tmp_path):
+    from test_learning_loop import FakeCell, T
+
+    from harness_learning.learning.loop import LearningLoop, start_learner
+    from harness_learning.learning.memory import RunMemory
+
+    config = LearnerConfig(kind="profile", batch=4, reruns=1, trust_region=0.5, seed=3,
+                           budget=14)
+    checkpoint = tmp_path / "run" / "checkpoint.json"
+    seen = []
+
+    def on_trial(trial, clock):
+        saved = json.loads(checkpoint.read_text())
+        seen.append((trial.index, saved["trials"], saved["learner"]["trials"]))
+
+    memory = RunMemory(tmp_path / "run")
+    loop = LearningLoop(start_learner(memory, T, config, resume=False),
+                        FakeCell(fail=(3,), raise_at=9), memory, T)
+    loop.on_trial = on_trial
+    with pytest.raises(RuntimeError, match="learning_server lost"):
+        loop.run()
+    assert seen == [(i, i + 1, i + 1) for i in range(9)]  # saved before the next trial
+    saved = from_state(json.loads(checkpoint.read_text())["learner"])
+    assert isinstance(saved, ProfileLearner)
+    assert any(not run.ok for rec in saved.records for run in rec.runs)
+    asked_next = saved.ask()[0]
+
+    memory = RunMemory(tmp_path / "run")
+    cell = FakeCell()
+    assert LearningLoop(start_learner(memory, T, config, resume=True), cell, memory,
+                        T).run() == {"budget": 14}
+    assert cell.performed[0] == (9, asked_next)

@@ -60,7 +60,8 @@ failed in; a failure whose candidate moved none of those (a re-run, or moves onl
 failure) halves all of them up to that segment's end. Waypoints after the failure keep their
 region. Without failures, SUCCESS_TOLERANCE generations that improved the centre's mean grow
 every L_i ×GROW, FAILURE_TOLERANCE generations without improvement halve them; each stays
-within [L_0·MIN_LENGTH_FRACTION, MAX_LENGTH]. Every change is logged and kept in ``events``.
+within [L_0·MIN_LENGTH_FRACTION, min(MAX_LENGTH, L_0·MAX_GROWTH)]. Every change is logged
+and kept in ``events``.
 
 Box coordinates (``box.py``): z = (p − centre)/bound ∈ [−1, 1], clipped, so a candidate never
 leaves its boxes; fixed (imposed, non-mutable) points never move. All randomness comes from
@@ -105,6 +106,8 @@ SUCCESS_TOLERANCE = 2
 FAILURE_TOLERANCE = 3  # generations without improvement before every L_i halves
 MIN_LENGTH_FRACTION = 1.0 / 8.0  # smallest L_i as a fraction of the first
 MAX_LENGTH = 1.0  # [box units] largest L_i
+MAX_GROWTH = 1.5  # largest L_i as a multiple of the first (a grown region is where a late
+# trial fails: the models know little of the box beyond the region explored so far)
 IMPROVEMENT = 1e-3  # relative rise of the centre's mean score that counts as improving
 FLOOR = 1e-3  # [N] (and [N²] for the variance) added before a logarithm
 NOISES = np.array([1e-3, 1e-2, 0.05, 0.2, 0.5])  # σ_n² on standardised targets
@@ -351,8 +354,8 @@ class ProfileLearner(GenerationalLearner):
         centre = self._centre()
         score = None if centre is None else centre.mean_score
         before = self._centre_score
-        improved = score is not None and (before is None
-                                          or score > before + IMPROVEMENT * abs(before))
+        improved = (score is not None and before is not None  # generation 0: nothing to beat
+                    and score > before + IMPROVEMENT * abs(before))
         if failures:
             for seg, moved in failures:
                 self._resize(self.blamed(seg, moved), 0.5,
@@ -380,7 +383,8 @@ class ProfileLearner(GenerationalLearner):
         old = self.lengths.copy()
         for m in which:
             self.lengths[m] = float(np.clip(self.lengths[m] * factor,
-                                            self._length0 * MIN_LENGTH_FRACTION, MAX_LENGTH))
+                                            self._length0 * MIN_LENGTH_FRACTION,
+                                            min(MAX_LENGTH, self._length0 * MAX_GROWTH)))
         self.events.append({"generation": self._generation, "trials": self._trials,
                             "why": why, "waypoints": [self.space.free[m] for m in which],
                             "lengths": self.lengths.tolist()})
