@@ -49,6 +49,7 @@ ga and bo; then the perturbed initial paths; then the other learners; then furth
         [--json learner_bench.json] [--plot learner_bench.png] [--set bo.budget=32 ...]
         [--resume [--accept-code-change] [--replace bo ...]]
     python bench/learner_bench.py --summarise learner_bench.json   # table + plot of a (partial) run
+    python bench/learner_bench.py --quick   # a minute's check that the protocol runs (QUICK)
 """
 
 from __future__ import annotations
@@ -95,6 +96,7 @@ LEARNERS: dict[str, dict[str, Any]] = {
     "cmaes": {"kind": "cmaes", "population": 8, "step": 0.01},
     "random": {"kind": "random", "population": 8},
     "bo": {"kind": "bo", "batch": 4, "reruns": 1, "trust_region": 1.0},
+    "profile": {"kind": "profile", "batch": 4, "reruns": 1, "trust_region": 0.5},
 }
 CHECKPOINTS = (16, 32, 64)  # [trials] at which the reported best is re-run
 #: [trials] of one stored run per learner that an accepted change of a learner's code re-runs
@@ -173,9 +175,12 @@ def run_trial(task_name: str, path: Path, score_kind: str, noise_seed: int) -> T
     score, penalties = scoring.trial_score(result.success, inserted, result.forces, score_kind)
     forces = np.asarray(result.forces, dtype=float) if ok else np.zeros(0)
     message = result.message or ("" if inserted else "not inserted")
+    # the runner's duration: the stop's sample time after a force-limit (or other) stop, the
+    # motion's end when it ran to the end (then not inserted)
     return TrialResult(path, bool(result.success), inserted, forces, score, penalties,
                        _waypoint_samples(result, path, forces.size), float(result.duration),
-                       message, {"trial": time.perf_counter() - t0})
+                       message, {"trial": time.perf_counter() - t0},
+                       failure_time=None if ok else float(result.duration))
 
 
 def evaluate(task_name: str, path: Path, score_kind: str, noise_seed: int) -> list[float]:
@@ -535,17 +540,39 @@ def print_table(rows: list[dict[str, Any]]) -> None:
             + f" {'failed':>7} {'s/trial':>8} {'learner s':>9}")
     print(head)
     print("-" * len(head))
+    ga_failed = ga_failed_shares(rows)
     for r in rows:
+        worse = failed_more_than_ga(r, ga_failed)
         print(f"{r['task']:6} {r['initial']:9} {r['learner']:8} {r['seeds']:5d} "
               + " ".join(f"{cell(r[f'reduction_{c}']):>9}" for c in CHECKPOINTS)
               + f" {100 * r['failed_share']:6.1f}% {r['wall_per_trial']:8.2f} "
-              f"{r['learner_per_trial']:9.3f}")
+              f"{r['learner_per_trial']:9.3f}" + ("  > ga's failed" if worse else ""))
     variants = {r["learner"]: r for r in rows if "#" in r["learner"]}
     for name, r in sorted(variants.items()):
         print(f"{name}: budget {r['budget']}, settings "
               f"{json.dumps(r['settings'], sort_keys=True)}")
     print("seeds: how many seeds each row's medians are over; fail: the median is a failed "
-          "re-run of the best path")
+          "re-run of the best path; failed: the median share of failed trials (> ga's failed: "
+          "more than the GA's median on that task and initial path)")
+
+
+def ga_failed_shares(rows: Sequence[Mapping[str, Any]]) -> dict[tuple[str, str], float]:
+    """{(task, initial): the GA's median failed-trial share} of the rows (its first variant,
+    "ga" or "ga#1", when there are several)."""
+    out: dict[tuple[str, str], float] = {}
+    for r in rows:
+        if r["learner"] in ("ga", "ga#1"):
+            out[(r["task"], r["initial"])] = float(r["failed_share"])
+    return out
+
+
+def failed_more_than_ga(row: Mapping[str, Any],
+                        ga_failed: Mapping[tuple[str, str], float]) -> bool:
+    """Whether the row's learner (not the GA) failed a larger median share of its trials
+    than the GA on the same task and initial path."""
+    ga = ga_failed.get((row["task"], row["initial"]))
+    return (ga is not None and not str(row["learner"]).startswith("ga")
+            and float(row["failed_share"]) > ga)
 
 
 PLOT_TOP = 3.0  # [|S| / initial |S|] top of the curves' axis: a first generation far worse
@@ -630,6 +657,22 @@ def _earlier(filename: str, resume: bool, code: Mapping[str, Any],
     return old, changed
 
 
+#: --quick: one task, one seed, own initial path, the GA and the profile learner with 16 trials
+#: each, into a new temporary directory (a check that the protocol runs, not a measurement)
+QUICK = {"tasks": ["spc1"], "seeds": [0], "initial": ["own"], "learners": ["ga", "profile"],
+         "budget": 16}
+
+
+def quick_args(args: argparse.Namespace) -> None:
+    """Apply QUICK to `args` (in place): its runs and plot go to a new temporary directory."""
+    import tempfile
+
+    for key, value in QUICK.items():
+        setattr(args, key, value)
+    out = FsPath(tempfile.mkdtemp(prefix="learner_bench_quick_"))
+    args.json, args.plot = str(out / "learner_bench.json"), str(out / "learner_bench.png")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--tasks", nargs="+", default=["spc1", "tpc1"])
@@ -657,7 +700,14 @@ def main() -> None:
                     metavar="LEARNER",
                     help="with --resume: drop these learners' stored runs (their code changed "
                          "on purpose) and run them again; the other learners' runs are kept")
+    ap.add_argument("--quick", action="store_true",
+                    help="a minute's check that the protocol runs: " + json.dumps(QUICK)
+                    + ", into a new temporary directory")
     args = ap.parse_args()
+    if args.quick:
+        if args.resume or args.summarise:
+            raise SystemExit("--quick starts a new run: not with --resume or --summarise")
+        quick_args(args)
     if args.replace and not args.resume:
         raise SystemExit("--replace needs --resume: it changes an existing --json file")
     if args.summarise:

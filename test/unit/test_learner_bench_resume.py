@@ -236,3 +236,17 @@ def test_replace_drops_only_the_named_learners_runs_so_that_they_run_again():
     left = bench.pending(jobs, kept)
     assert {j["learner"] for j in left} == {"bo"} and len(left) == 6 * 2 * 5
     assert bench.drop_learner_runs(done, []) == (done, {})
+
+
+def test_the_table_marks_a_learner_that_fails_more_trials_than_the_ga(capsys):
+    jobs = [j for j in _jobs(seeds=[0, 1, 2], learners=["ga", "bo", "cmaes"], initials=["own"])
+            if j["task"] in ("spc1", "tpc1")]
+    shares = {("spc1", "ga"): 0.05, ("spc1", "bo"): 0.10, ("spc1", "cmaes"): 0.05,
+              ("tpc1", "ga"): 0.05, ("tpc1", "bo"): 0.0, ("tpc1", "cmaes"): 0.0625}
+    runs = [{**_run_of(j), "failed_share": shares[(j["task"], j["learner"])]} for j in jobs]
+    bench.print_table(bench.summarise(runs))
+    out = capsys.readouterr().out.splitlines()
+    marked = {tuple(x.split()[:3]) for x in out if x.endswith("> ga's failed")}
+    assert marked == {("spc1", "own", "bo"), ("tpc1", "own", "cmaes")}  # not: equal, fewer, ga
+    line = next(x for x in out if x.startswith("spc1   own       bo "))
+    assert "10.0%" in line  # the failed-trial share beside the reductions
