@@ -55,8 +55,8 @@ ga and bo; then the perturbed initial paths; then the other learners; then furth
     python bench/learner_bench.py --summarise learner_bench.json   # table + plot of a (partial) run
     python bench/learner_bench.py --quick   # the same protocol on a small sample (QUICK)
 
-``--quick``: the code path above on QUICK's sample (one task, own initial path, one seed, ga
-and bo with small generations, a QUICK budget and one checkpoint at its end), its JSON and plot
+``--quick``: the code path above on QUICK's sample (one task, own initial path, one seed, ga,
+bo and profile with small generations, a QUICK budget and one checkpoint at its end), its JSON and plot
 in a temporary directory removed at the end: it reads and writes nothing else (bench/results/
 is not touched) and starts a new file (no --resume), so it runs whatever the code.
 """
@@ -107,6 +107,7 @@ LEARNERS: dict[str, dict[str, Any]] = {
     "cmaes": {"kind": "cmaes", "population": 8, "step": 0.01},
     "random": {"kind": "random", "population": 8},
     "bo": {"kind": "bo", "batch": 4, "reruns": 1, "trust_region": 1.0},
+    "profile": {"kind": "profile", "batch": 4, "reruns": 1, "trust_region": 0.5},
 }
 CHECKPOINTS = (16, 32, 64)  # [trials] at which the reported best is re-run
 #: [trials] of one stored run per learner that an accepted change of a learner's code re-runs
@@ -120,7 +121,7 @@ NO_SATURATION = 10**6  # saturation_generations of every run: learners stop on t
 INITIALS = ("own", "perturbed")
 #: --quick's sample: what it sets unless given on the command line ("set": --set's items)
 QUICK: dict[str, Any] = {"tasks": ["spc1"], "seeds": [0], "initial": ["own"],
-                         "learners": ["ga", "bo"], "budget": 2, "checkpoints": [2],
+                         "learners": ["ga", "bo", "profile"], "budget": 2, "checkpoints": [2],
                          "set": ["ga.population=2", "ga.elite=1", "bo.batch=2"]}
 PRIORITY_LEARNERS = ("ga", "bo")  # run first: the thesis' method and the candidate default
 PRIORITY_SEEDS = 5  # the first this many seeds (of --seeds) run before any further one
@@ -195,9 +196,12 @@ def run_trial(task_name: str, path: Path, score_kind: str, noise_seed: int) -> T
     score, penalties = scoring.trial_score(success, inserted, result.forces, score_kind)
     forces = np.asarray(result.forces, dtype=float) if ok else np.zeros(0)
     message = message or ("" if inserted else "not inserted")
+    # the runner's duration: the stop's sample time after a force-limit (or other) stop, the
+    # motion's end when it ran to the end (then not inserted)
     return TrialResult(path, success, inserted, forces, score, penalties,
                        _waypoint_samples(result, path, forces.size), float(result.duration),
-                       message, {"trial": time.perf_counter() - t0})
+                       message, {"trial": time.perf_counter() - t0},
+                       failure_time=None if ok else float(result.duration))
 
 
 def is_fault(message: str) -> bool:
@@ -578,24 +582,47 @@ def print_table(rows: list[dict[str, Any]], checkpoints: Sequence[int] = CHECKPO
             + f" {'failed':>7} {'s/trial':>8} {'learner s':>9} {'faults':>6}")
     print(head)
     print("-" * len(head))
+    ga_failed = ga_failed_shares(rows)
     for r in rows:
+        worse = failed_more_than_ga(r, ga_failed)
         print(f"{r['task']:6} {r['initial']:9} {r['learner']:8} {r['seeds']:5d} "
               + " ".join(f"{cell(r[f'reduction_{c}']):>9}" for c in checkpoints)
               + f" {100 * r['failed_share']:6.1f}% {r['wall_per_trial']:8.2f} "
-              f"{r['learner_per_trial']:9.3f} {faults_cell(r.get('simulation_faults')):>6}")
+              f"{r['learner_per_trial']:9.3f} {faults_cell(r.get('simulation_faults')):>6}"
+              + ("  > ga's failed" if worse else ""))
     variants = {r["learner"]: r for r in rows if "#" in r["learner"]}
     for name, r in sorted(variants.items()):
         print(f"{name}: budget {r['budget']}, settings "
               f"{json.dumps(r['settings'], sort_keys=True)}")
     print("seeds: how many seeds each row's medians are over; fail: the median is a failed "
-          "re-run of the best path; faults: runs a simulation fault ended (trials and "
-          "checkpoint re-runs, summed over the row's runs; ?: a run stored before they were "
-          "counted), also in the failed share")
+          "re-run of the best path; failed: the median share of failed trials (> ga's failed: "
+          "more than the GA's median on that task and initial path); faults: runs a simulation "
+          "fault ended (trials and checkpoint re-runs, summed over the row's runs; ?: a run "
+          "stored before they were counted), also in the failed share")
 
 
 def faults_cell(faults: int | None) -> str:
     """A row's simulation faults as the table shows them (None: not counted)."""
     return "?" if faults is None else str(faults)
+
+
+def ga_failed_shares(rows: Sequence[Mapping[str, Any]]) -> dict[tuple[str, str], float]:
+    """{(task, initial): the GA's median failed-trial share} of the rows (its first variant,
+    "ga" or "ga#1", when there are several)."""
+    out: dict[tuple[str, str], float] = {}
+    for r in rows:
+        if r["learner"] in ("ga", "ga#1"):
+            out[(r["task"], r["initial"])] = float(r["failed_share"])
+    return out
+
+
+def failed_more_than_ga(row: Mapping[str, Any],
+                        ga_failed: Mapping[tuple[str, str], float]) -> bool:
+    """Whether the row's learner (not the GA) failed a larger median share of its trials
+    than the GA on the same task and initial path."""
+    ga = ga_failed.get((row["task"], row["initial"]))
+    return (ga is not None and not str(row["learner"]).startswith("ga")
+            and float(row["failed_share"]) > ga)
 
 
 PLOT_TOP = 3.0  # [|S| / initial |S|] top of the curves' axis: a first generation far worse
