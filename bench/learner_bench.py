@@ -56,9 +56,10 @@ ga and bo; then the perturbed initial paths; then the other learners; then furth
     python bench/learner_bench.py --quick   # the same protocol on a small sample (QUICK)
 
 ``--quick``: the code path above on QUICK's sample (one task, own initial path, one seed, ga,
-bo and profile with small generations, a QUICK budget and one checkpoint at its end), its JSON and plot
-in a temporary directory removed at the end: it reads and writes nothing else (bench/results/
-is not touched) and starts a new file (no --resume), so it runs whatever the code.
+bo and profile with small generations, a QUICK budget and one checkpoint at its end), its JSON
+and plot in a temporary directory removed at the end: it reads and writes nothing else
+(bench/results/ is not touched) and starts a new file (no --resume), so it runs whatever the
+code.
 """
 
 from __future__ import annotations
