@@ -24,7 +24,8 @@ REQUIRED = {"task_file": "t.yaml", "run_dir": "/tmp/x", "learner_config": "l.yam
     ("server_wait", -1.0, r"~server_wait must be in \[0.0, 3600.0\], got -1.0"),
     ("heartbeat_timeout", 0.1, r"~heartbeat_timeout must be in \[0.5, 600.0\]"),
     ("task_file", "", "~task_file must be set"),
-    ("learner", "foo", "~learner must be one of ga, cmaes, bo, random or empty .*, got 'foo'"),
+    ("learner", "foo",
+     "~learner must be one of ga, cmaes, bo, profile, random or empty .*, got 'foo'"),
     ("learner", 3, "~learner must be str, got 3"),
 ])
 def test_a_bad_parameter_is_named_with_its_value(name, value, message):
