@@ -30,7 +30,7 @@
   <arg name="first_task" default="spc1" doc="the harness config's first sub-path: sim_node's start state"/>
   <arg name="seed" default="0" doc="seed of the learners and of the simulated sensor noise"/>
   <arg name="learner_config" default="$(find harness_learning)/config/learner.yaml" doc="learner kind, population, elite, step, score, budget"/>
-  <arg name="learner" default="" doc="learner kind of every sub-path (ga, cmaes, bo, random); empty: the learner config's"/>
+  <arg name="learner" default="" doc="learner kind of every sub-path (ga, cmaes, bo, profile, random); empty: the learner config's"/>
   <arg name="evaluation_runs" default="2" doc="after each sub-path's learning, its initial and its learned path are each run this many times more (DIR/TASK/evaluation.jsonl; Table 6.1's I and R rows are their means); 0: none"/>
   <arg name="population" default="0" doc="paths per generation; 0: the learner config's"/>
   <arg name="elite" default="0" doc="best paths re-executed each generation; 0: the learner config's"/>

@@ -104,7 +104,7 @@ def parser() -> argparse.ArgumentParser:
                     help="learner and sensor-noise seed (-1: the learner config's)")
     ap.add_argument("--population", type=int, default=0, help="0: the learner config's")
     ap.add_argument("--elite", type=int, default=0, help="0: the learner config's")
-    ap.add_argument("--learner", default="", help="learner kind (ga, cmaes, bo, random); "
+    ap.add_argument("--learner", default="", help="learner kind (ga, cmaes, bo, profile, random); "
                     "default: the learner config's")
     ap.add_argument("--learner-config", default=str(CONFIG / "learner.yaml"))
     ap.add_argument("--board", default="", help="the board file (default config/board.yaml); "
